@@ -1,0 +1,145 @@
+"""Layered configuration: code defaults < -c FILE (repeatable, in order) < --set stage.key=value.
+
+A config file holds values only: one top-level key per stage id of the pipeline, each a
+mapping of that stage's settings. Each stage type declares a pydantic model (extra='forbid')
+with typed defaults; this module merges the layers, remembers which file set each value,
+and turns every problem into a one-line ConfigError naming the file, the key and what is
+allowed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from levee_inspect.errors import ConfigError
+
+
+class StageConfig(BaseModel):
+    """Base class of every stage's config: typed, defaults in code, unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+def canonical_json(obj: Any) -> str:
+    """Deterministic JSON (sorted keys, no whitespace) used for hashing."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=str)
+
+
+def sha256_json(obj: Any) -> str:
+    return hashlib.sha256(canonical_json(obj).encode()).hexdigest()
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Safe-load one YAML file; errors name the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("file not found", path=p, hint="check the path given with -c / --pipeline")
+    try:
+        with open(p, encoding="utf-8") as fh:
+            return yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"invalid YAML{where}: {getattr(exc, 'problem', exc)}", path=p) from None
+
+
+def parse_set(expr: str) -> tuple[str, str, Any]:
+    """'stage.key=value' -> (stage, key, value parsed as YAML scalar/list)."""
+    if "=" not in expr:
+        raise ConfigError(f"--set {expr!r}: expected stage.key=value")
+    lhs, rhs = expr.split("=", 1)
+    if "." not in lhs:
+        raise ConfigError(f"--set {expr!r}: expected stage.key=value (the stage id is missing)")
+    stage, key = lhs.split(".", 1)
+    try:
+        value = yaml.safe_load(rhs) if rhs.strip() != "" else ""
+    except yaml.YAMLError:
+        value = rhs
+    return stage.strip(), key.strip(), value
+
+
+def _describe_type(ann: Any) -> str:
+    name = getattr(ann, "__name__", None)
+    return name if name else str(ann).replace("typing.", "")
+
+
+@dataclass
+class ResolvedConfig:
+    """Per stage id: the validated config object and the source of every explicit value."""
+
+    stages: dict[str, StageConfig]
+    sources: dict[str, dict[str, str]] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+
+    def slice(self, stage_id: str) -> dict:
+        return self.stages[stage_id].model_dump(mode="json")
+
+    def as_dict(self) -> dict:
+        return {sid: self.slice(sid) for sid in self.stages}
+
+    def digest(self) -> str:
+        return sha256_json(self.as_dict())
+
+
+def resolve_config(
+    stage_types: dict[str, type[StageConfig]],
+    files: list[str | Path] = (),
+    sets: list[str] = (),
+    pipeline_name: str = "pipeline",
+) -> ResolvedConfig:
+    """Merge defaults, files and --set overrides for the stage ids in `stage_types`
+    (stage id -> config class) and validate each slice."""
+    raw: dict[str, dict[str, Any]] = {sid: {} for sid in stage_types}
+    sources: dict[str, dict[str, str]] = {sid: {} for sid in stage_types}
+    allowed_ids = ", ".join(sorted(stage_types))
+
+    def put(origin: str, sid: Any, values: Any) -> None:
+        if sid not in stage_types:
+            raise ConfigError(
+                f"unknown stage {sid!r} (pipeline {pipeline_name} has: {allowed_ids})", path=origin
+            )
+        if values is None:
+            return
+        if not isinstance(values, dict):
+            raise ConfigError(f"{sid}: expected a mapping of settings, got {type(values).__name__}", path=origin)
+        fields = stage_types[sid].model_fields
+        for key, val in values.items():
+            if key not in fields:
+                allowed = ", ".join(sorted(fields)) or "(no settings)"
+                raise ConfigError(f"{sid}.{key}: unknown key (allowed: {allowed})", path=origin)
+            raw[sid][key] = val
+            sources[sid][key] = origin
+
+    for f in files:
+        data = load_yaml(f)
+        if data is None:
+            continue
+        if not isinstance(data, dict):
+            raise ConfigError("a config file must be a mapping of stage id -> settings", path=f)
+        for sid, values in data.items():
+            put(str(f), sid, values)
+    for expr in sets:
+        sid, key, val = parse_set(expr)
+        put(f"--set {expr}", sid, {key: val})
+
+    stages: dict[str, StageConfig] = {}
+    for sid, cls in stage_types.items():
+        try:
+            stages[sid] = cls(**raw[sid])
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            key = ".".join(str(x) for x in err.get("loc", ())) or "?"
+            top = key.split(".")[0]
+            origin = sources[sid].get(top, "defaults")
+            ann = cls.model_fields[top].annotation if top in cls.model_fields else None
+            expected = f" (expected {_describe_type(ann)})" if ann is not None else ""
+            got = err.get("input")
+            raise ConfigError(f"{sid}.{key}: {err.get('msg', 'invalid value')}{expected}, got {got!r}", path=origin) from None
+    return ResolvedConfig(stages=stages, sources=sources, files=[str(f) for f in files])
