@@ -172,7 +172,7 @@ class Runner:
         node = self.pipeline.nodes[sid]
         return {
             "schema": SCHEMA,
-            "stage": node.type,
+            "stage": node.cls.name,
             "version": node.cls.version,
             "code": code_fingerprint(node.cls),
             "config": self.config.slice(sid),
@@ -213,8 +213,8 @@ class Runner:
         rep.key = key
         t0 = time.perf_counter()
         if sid in self.settings.force:
-            self.cache.force_remove(node.type, key)
-        man = self.cache.lookup(node.type, key)
+            self.cache.force_remove(node.cls.name, key)
+        man = self.cache.lookup(node.cls.name, key)
         if man is not None:
             rep.status = "hit"
         else:
@@ -226,14 +226,14 @@ class Runner:
             except BaseException:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise
-            man = self.cache.publish(node.type, key, tmp, meta)
+            man = self.cache.publish(node.cls.name, key, tmp, meta)
             rep.status = "miss"
         rep.seconds = time.perf_counter() - t0
         meta = man.get("meta", {})
         rep.skipped = list(meta.get("skipped", []))
         rep.summary = str(meta.get("summary", ""))
         rep.frames_total = len(meta.get("frames", []))
-        self.artifacts[sid] = FlightArtifact(path=self.cache.entry_dir(node.type, key), meta=meta, digest=man["digest"])
+        self.artifacts[sid] = FlightArtifact(path=self.cache.entry_dir(node.cls.name, key), meta=meta, digest=man["digest"])
         self.reports[sid] = rep
 
     def _stage_input(self, ref: str) -> Any:
@@ -297,15 +297,15 @@ class Runner:
             key = sha256_json(doc)
             keys[fid] = key
             if sid in self.settings.force:
-                self.cache.force_remove(node.type, key)
-            man = self.cache.lookup(node.type, key)
+                self.cache.force_remove(node.cls.name, key)
+            man = self.cache.lookup(node.cls.name, key)
             if man is not None:
                 results[fid] = {"status": man["status"], "reason": man.get("reason"), "digest": man["digest"],
                                 "meta": man.get("meta", {}), "hit": True}
                 rep.frames_cached += 1
                 continue
             tasks.append({
-                "stage": node.type, "stage_ref": stage_ref, "config_json": config_json, "frame": fid,
+                "stage": node.cls.name, "stage_ref": stage_ref, "config_json": config_json, "frame": fid,
                 "key": key, "inputs": paths, "cache_root": str(self.cache.root), "runtime": self.settings.runtime(),
             })
         for res in iter_progress(executor.map(run_frame_task, tasks), len(tasks), desc=sid,
@@ -319,7 +319,7 @@ class Runner:
         for fid in frames:
             r = results[fid]
             if r["status"] == "ok":
-                fs_frames[fid] = self.cache.entry_dir(node.type, keys[fid])
+                fs_frames[fid] = self.cache.entry_dir(node.cls.name, keys[fid])
                 fs_meta[fid] = dict(r.get("meta") or {}, __digest__=r["digest"])
                 digest_doc[fid] = r["digest"]
             else:
@@ -394,7 +394,7 @@ class Runner:
             art = self.artifacts[sid]
             if not node.cls.deliverables or not isinstance(art, FlightArtifact):
                 continue
-            man = self.cache.lookup(node.type, art.path.name) or {}
+            man = self.cache.lookup(node.cls.name, art.path.name) or {}
             for rel in sorted(man.get("files", {})):
                 if not any(fnmatch(rel, pat) for pat in node.cls.deliverables):
                     continue
@@ -425,10 +425,10 @@ def explain_misses(runner: Runner, last: dict | None) -> list[dict]:
         if node.cls.level == "flight":
             doc = dict(base, inputs={s: runner._input_digest(r) for s, r in sorted(node.inputs.items())})
             key = sha256_json(doc)
-            man = runner.cache.lookup(node.type, key)
+            man = runner.cache.lookup(node.cls.name, key)
             if man is not None:
                 rows.append({"stage": sid, "cache": "hit", "reason": ""})
-                runner.artifacts[sid] = FlightArtifact(runner.cache.entry_dir(node.type, key), man.get("meta", {}), man["digest"])
+                runner.artifacts[sid] = FlightArtifact(runner.cache.entry_dir(node.cls.name, key), man.get("meta", {}), man["digest"])
                 known.add(sid)
                 continue
         else:
@@ -444,7 +444,7 @@ def explain_misses(runner: Runner, last: dict | None) -> list[dict]:
                     results[fid] = None
                     continue
                 key = sha256_json(dict(base, frame=fid, inputs=digests))
-                man = runner.cache.lookup(node.type, key)
+                man = runner.cache.lookup(node.cls.name, key)
                 if man is None:
                     n_miss += 1
                 else:
@@ -460,7 +460,7 @@ def explain_misses(runner: Runner, last: dict | None) -> list[dict]:
                         fs.skipped[fid] = reason
                         dd[fid] = "skip:" + reason
                     else:
-                        fs.frames[fid] = runner.cache.entry_dir(node.type, r[0])
+                        fs.frames[fid] = runner.cache.entry_dir(node.cls.name, r[0])
                         fs.meta[fid] = dict(r[1].get("meta", {}), __digest__=r[1]["digest"])
                         dd[fid] = r[1]["digest"]
                 fs.digest = sha256_json(dd)

@@ -1,0 +1,60 @@
+# levee_inspect: `make demo` runs the main job on the sample flight; `make test` runs the tests.
+# Both install what they need first (a venv in .venv, the package with its extras, and the
+# system library open3d's wheel needs on Debian).
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+PIP    := $(VENV)/bin/pip
+LI     := $(VENV)/bin/levee-inspect
+STAMP  := $(VENV)/.installed
+PYTEST_ARGS ?= -m "not slow"
+
+.PHONY: install test test-all demo lint bench clean sample train-dnanet train-superpoint
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    echo "installing libusb-1.0-0 (needed by open3d)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
+	  else \
+	    echo "open3d needs libusb-1.0: run  sudo apt-get install -y libusb-1.0-0"; \
+	  fi; \
+	fi
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	# torch is pinned to the CPU build (torch==2.13.0) in pyproject.toml
+	$(PIP) install -q -e '.[dask,dev]'
+	@touch $(STAMP)
+
+test: install
+	$(VENV)/bin/pytest -q $(PYTEST_ARGS)
+
+test-all: install
+	$(VENV)/bin/pytest -q -m ""
+
+demo: install
+	$(LI) run sample_data -c configs/base.yaml -c configs/sample.yaml --out out/demo --cache-dir out/.cache
+	@echo "open out/demo/hazards.kmz (Google Earth / QGIS) or out/demo/report.html"
+
+lint: install
+	$(VENV)/bin/ruff check levee_inspect tests
+
+bench: install
+	$(PY) benchmarks/bench_pipeline.py
+
+sample: install
+	$(LI) synth configs/scenes/sample.yaml --out sample_data
+
+train-dnanet: install
+	$(LI) synth-dataset --out $(HOME)/.cache/levee_inspect/simdata --n 800 --seed 7
+	$(LI) train --data $(HOME)/.cache/levee_inspect/simdata -c configs/train/dnanet_sim.yaml --out runs/dnanet_sim
+
+train-superpoint: install
+	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint
+
+clean:
+	rm -rf out .pytest_cache .ruff_cache build dist *.egg-info
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +
