@@ -1,0 +1,22 @@
+"""`levee-inspect synth-dataset`: simulated thermal frames + masks + aligned thermal/RGB pairs."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command(name="synth-dataset")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@click.option("--n", "n", required=True, type=click.IntRange(1), help="Number of samples.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Random seed (same seed -> same files).")
+@click.option("--no-pairs", is_flag=True, help="Skip the aligned RGB pairs (thermal + masks only, faster).")
+def command(out_dir: str, n: int, seed: int, no_pairs: bool) -> None:
+    """Write DIR/images, masks, hazard_masks, pairs/{thermal,rgb}, split/{train,test}.txt."""
+    from tqdm import tqdm
+
+    from levee_inspect.synth.dataset import write_dataset
+
+    with tqdm(total=n, unit="frame", desc="synth-dataset") as bar:
+        res = write_dataset(out_dir, n, seed=seed, pairs=not no_pairs, progress=bar.update)
+    click.echo(f"wrote {res['n']} samples ({res['test']} test) to {out_dir} in {res['seconds']:.1f} s "
+               f"({res['n'] / max(res['seconds'], 1e-9):.2f} frames/s)")

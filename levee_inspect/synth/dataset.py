@@ -1,0 +1,122 @@
+"""Training data for DNA-Net and the cross-modal matcher (levee-inspect synth-dataset).
+
+Each sample is a small local patch of levee (70 m of it, land side) seen by one nadir thermal
+frame at a random altitude (20-50 m), heading, season and time of day, with random hazards and
+every decoy type. Written:
+  DIR/images/<id>.tif        uint16 FLIR-style radiometric TIFF (same format as a flight's thermal/)
+  DIR/masks/<id>.png         uint8 0/255 cold-region mask (hazards + cold decoys + floodwater)
+  DIR/hazard_masks/<id>.png  uint8 0/255 hazards only
+  DIR/pairs/thermal/<id>.tif the same thermal frame (hard link when possible)
+  DIR/pairs/rgb/<id>.jpg     RGB rendered through the thermal camera itself (thermal GSD,
+                             pixel-aligned: identity homography), 640x512
+  DIR/split/train.txt, DIR/split/test.txt   ids, ~80/20
+  DIR/samples.csv            id, season, time_of_day, altitude_m, yaw_deg, n_hazard_px, n_cold_px
+Public API: write_dataset(out_dir, n, seed=0, pairs=True, progress=None) -> dict (counts, seconds).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from levee_inspect.geometry.camera import CameraModel
+from levee_inspect.geometry.pose import CameraPose
+from levee_inspect.synth.noise import NoiseBank
+from levee_inspect.synth.scene import SceneConfig
+from levee_inspect.synth.thermal import annotate_contrasts, make_fpn, render_thermal, write_flir_tiff
+from levee_inspect.synth.world import World
+
+THERMAL = CameraModel(width=640, height=512, focal_m=0.019, pixel_size_m=17e-6, cx=319.5, cy=255.5)
+PATCH_LEN_M = 70.0
+
+
+def sample_scene(rng: np.random.Generator, seed: int) -> tuple[SceneConfig, dict]:
+    """Random scene keys and view for one sample."""
+    season = "summer" if rng.random() < 0.6 else "winter"
+    if season == "summer":
+        tod = float(rng.uniform(7.0, 17.0)) if rng.random() < 0.85 else float(rng.uniform(21.0, 23.9))
+    else:
+        tod = float(rng.uniform(9.0, 15.5))
+    n_h = int(rng.integers(2, 7))
+    n_d = int(rng.integers(3, 9))
+    # every decoy type is likely in every sample; the mix is jittered so counts vary
+    dmix = {k: float(rng.uniform(0.5, 1.5)) for k in ("tree", "shadow", "puddle", "metal_roof", "vehicle")}
+    hmix = {k: float(rng.uniform(0.3, 1.5)) for k in ("seepage", "piping", "backflow", "leakage")}
+    cfg = SceneConfig(seed=seed, season=season, time_of_day=tod, strip_length_m=PATCH_LEN_M, n_hazards=n_h,
+                      n_decoys=n_d, decoy_mix=dmix, hazard_mix=hmix, heading_deg=float(rng.uniform(0, 360)),
+                      netd_mk=float(rng.uniform(35, 70)))
+    view = {"alt_m": float(rng.uniform(20.0, 50.0)), "a_m": float(rng.uniform(22.0, PATCH_LEN_M - 22.0)),
+            "d_m": float(rng.uniform(-40.0, -8.0)), "yaw_off_deg": float(rng.choice([0.0, 180.0]) + rng.normal(0, 6.0)),
+            "roll_deg": float(rng.normal(0, 1.0)), "pitch_deg": float(rng.normal(0, 1.0)),
+            "speed_mps": float(rng.uniform(2.0, 5.0))}
+    return cfg, view
+
+
+def render_sample(i: int, seed: int, bank: NoiseBank, with_rgb: bool = True):
+    """One sample: (temp_c (512, 640) float32, hazard mask, cold mask, bgr or None, info dict)."""
+    rng = np.random.default_rng([seed, i])
+    cfg, view = sample_scene(rng, seed * 1_000_003 + i)
+    # the bank's textures are shared across samples; a random offset makes each patch different
+    bank.offsets = rng.uniform(0, bank.size, size=bank.offsets.shape)
+    w = World.build(cfg, a_range=(0.0, PATCH_LEN_M), rng=rng, bank=bank, origin_xy=np.zeros(2), annotate=False)
+    x, y = w.levee.at(view["a_m"], view["d_m"])
+    z = float(w.levee.dtm_z(np.array([x]), np.array([y]))[0]) + view["alt_m"]
+    yaw = (w.levee.heading_deg + view["yaw_off_deg"]) % 360.0
+    pose = CameraPose.from_pos(np.array([x, y, z]), view["roll_deg"], view["pitch_deg"], yaw)
+    half = 0.5 * THERMAL.width * THERMAL.gsd_m(view["alt_m"]) * 1.3 + 3.0
+    annotate_contrasts(w, w.objects_in(x - half, y - half, x + half, y + half))
+    fpn = make_fpn(rng, (THERMAL.height, THERMAL.width), cfg.netd_mk)
+    temp_c, s = render_thermal(w, THERMAL, pose, rng, fpn=fpn, speed_mps=view["speed_mps"], step=2)
+    haz, cold = w.visible_masks(s, (THERMAL.height, THERMAL.width))
+    bgr = None
+    if with_rgb:
+        from levee_inspect.synth.rgb import render_rgb
+
+        bgr = render_rgb(w, THERMAL, pose, rng, grid_step=2)
+    info = {"season": cfg.season, "time_of_day": round(cfg.time_of_day, 3), "altitude_m": round(view["alt_m"], 3),
+            "yaw_deg": round(yaw, 3), "n_hazard_px": int((haz > 0).sum()), "n_cold_px": int((cold > 0).sum())}
+    return temp_c, haz, cold, bgr, info
+
+
+def write_dataset(out_dir: str | Path, n: int, seed: int = 0, pairs: bool = True, progress=None) -> dict:
+    out = Path(out_dir)
+    for sub in ("images", "masks", "hazard_masks", "split") + (("pairs/thermal", "pairs/rgb") if pairs else ()):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    bank = NoiseBank(np.random.default_rng([seed, 0xBA4C]))
+    t0 = time.perf_counter()
+    rows = []
+    ids = []
+    for i in range(n):
+        sid = f"{i:06d}"
+        temp_c, haz, cold, bgr, info = render_sample(i, seed, bank, with_rgb=pairs)
+        stamp = "2023:07:24 02:30:00"
+        write_flir_tiff(out / "images" / f"{sid}.tif", temp_c, stamp)
+        cv2.imwrite(str(out / "masks" / f"{sid}.png"), cold)
+        cv2.imwrite(str(out / "hazard_masks" / f"{sid}.png"), haz)
+        if pairs:
+            dst = out / "pairs" / "thermal" / f"{sid}.tif"
+            if dst.exists():
+                dst.unlink()
+            try:
+                os.link(out / "images" / f"{sid}.tif", dst)
+            except OSError:
+                dst.write_bytes((out / "images" / f"{sid}.tif").read_bytes())
+            cv2.imwrite(str(out / "pairs" / "rgb" / f"{sid}.jpg"), bgr, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        rows.append({"id": sid, **info})
+        ids.append(sid)
+        if progress is not None:
+            progress(1)
+    srng = np.random.default_rng([seed, 0x5B1])
+    test = set(srng.choice(n, size=max(1, int(round(0.2 * n))) if n > 1 else 0, replace=False).tolist())
+    (out / "split" / "train.txt").write_text("".join(f"{s}\n" for k, s in enumerate(ids) if k not in test))
+    (out / "split" / "test.txt").write_text("".join(f"{s}\n" for k, s in enumerate(ids) if k in test))
+    with open(out / "samples.csv", "w", newline="") as f:
+        wr = csv.DictWriter(f, fieldnames=list(rows[0].keys()) if rows else ["id"])
+        wr.writeheader()
+        wr.writerows(rows)
+    return {"n": n, "seconds": time.perf_counter() - t0, "test": len(test)}

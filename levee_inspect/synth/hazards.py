@@ -1,0 +1,260 @@
+"""Hazards and decoys of a simulated levee (the truth objects) and the scene's fixed objects.
+
+Every object is a SceneObject with a 2-D outline (levee_inspect.synth.shapes) in scene
+coordinates. Hazards (is_hazard True): seepage (irregular wet patch at the land-side toe),
+piping (boil, 0.3-2 m across), backflow (water spreading from a drainage well on the outer
+road), leakage (trickle 3-10 cm wide, 2-8 m long). Decoys (is_hazard False): tree (canopy,
+with height), shadow (ground shadow of a tall object), puddle (standing water), metal_roof
+(building), vehicle. Drainage wells and concrete-roofed buildings are scene furniture (listed
+in the truth too, as class well / building).
+
+Public API: SceneObject; place_objects(rng, levee, cfg, a_range, sun) -> list[SceneObject].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from levee_inspect.synth.shapes import Blobs, Box, Capsule, Disk, Shape, Shifted
+from levee_inspect.synth.terrain import ROAD_D, TOE_D, WELL_D, Levee
+
+TALL = ("tree", "metal_roof", "building", "vehicle")
+
+
+@dataclass
+class SceneObject:
+    id: str
+    cls: str
+    is_hazard: bool
+    shape: Shape
+    height_m: float = 0.0  # object top above the ground (0 = flat)
+    water_content: float = 0.0  # 0 dry .. 1 open (flowing or standing) water
+    flowing: bool = False  # flowing water stays near the source water temperature
+    edge_m: float = 0.05  # soft edge width for rendering
+    delta_t_c: float = 0.0  # apparent temperature contrast to the surroundings (set by the world)
+    cold: bool = False  # shows as an anomaly of the hazard polarity (set by the world)
+
+
+def _lumps(rng, n=3, amp=0.18):
+    return tuple((int(k), float(rng.uniform(0, amp)), float(rng.uniform(0, 2 * np.pi))) for k in range(2, 2 + n))
+
+
+def _pick(rng, mix: dict[str, float], n: int) -> list[str]:
+    keys = [k for k, v in mix.items() if v > 0]
+    p = np.array([mix[k] for k in keys], float)
+    p /= p.sum()
+    # Deterministic proportional split first, the remainder by chance.
+    counts = np.floor(p * n).astype(int)
+    rest = n - counts.sum()
+    if rest > 0:
+        extra = rng.choice(len(keys), size=rest, replace=True, p=p)
+        for e in extra:
+            counts[e] += 1
+    out = []
+    for k, c in zip(keys, counts):
+        out += [k] * int(c)
+    rng.shuffle(out)
+    return out
+
+
+def sun_position(lat_deg: float, lon_deg: float, date: str, utc_hour: float) -> tuple[float, float]:
+    """(elevation_deg, azimuth_deg clockwise from north) by the standard declination formula."""
+    import datetime as _dt
+
+    doy = _dt.date.fromisoformat(date).timetuple().tm_yday
+    decl = np.radians(23.44) * np.sin(2 * np.pi * (284 + doy) / 365.0)
+    solar_h = utc_hour + lon_deg / 15.0
+    ha = np.radians(15.0 * (solar_h - 12.0))
+    lat = np.radians(lat_deg)
+    el = np.arcsin(np.sin(lat) * np.sin(decl) + np.cos(lat) * np.cos(decl) * np.cos(ha))
+    az = np.arctan2(-np.sin(ha), np.tan(decl) * np.cos(lat) - np.sin(lat) * np.cos(ha))
+    return float(np.degrees(el)), float(np.degrees(az) % 360.0)
+
+
+class _Placer:
+    def __init__(self, rng, levee: Levee, a_range: tuple[float, float]):
+        self.rng, self.lv, self.a_range = rng, levee, a_range
+        self.taken: list[tuple[float, float, float, float]] = []
+        self.n = 0
+
+    def free(self, bbox, pad=0.5) -> bool:
+        x0, y0, x1, y1 = bbox
+        for a0, b0, a1, b1 in self.taken:
+            if x0 - pad < a1 and x1 + pad > a0 and y0 - pad < b1 and y1 + pad > b0:
+                return False
+        return True
+
+    def a(self, margin=2.0):
+        lo, hi = self.a_range
+        return float(self.rng.uniform(lo + margin, hi - margin))
+
+    def next_id(self, cls):
+        self.n += 1
+        return f"{cls}_{self.n:03d}"
+
+
+def _road_angle(lv: Levee) -> float:
+    return float(np.arctan2(lv.e_a[1], lv.e_a[0]))
+
+
+def place_objects(rng: np.random.Generator, levee: Levee, cfg, a_range: tuple[float, float],
+                  sun_el_deg: float, sun_az_deg: float) -> list[SceneObject]:
+    """Hazards, decoys and furniture for the levee between a_range (m along the levee)."""
+    P = _Placer(rng, levee, a_range)
+    objs: list[SceneObject] = []
+    ang = _road_angle(levee)
+    lo, hi = a_range
+
+    def add(o: SceneObject):
+        objs.append(o)
+        P.taken.append(o.shape.bbox)
+
+    def try_place(make, tries=40):
+        for _ in range(tries):
+            o = make()
+            if o is not None and P.free(o.shape.bbox, pad=0.8 if o.height_m > 0 else 0.3):
+                add(o)
+                return o
+        return None
+
+    # drainage wells along the outer road's river-side edge, every 25-45 m
+    wells = []
+    a = lo + rng.uniform(3, 20)
+    while a < hi - 1:
+        x, y = levee.at(a, WELL_D)
+        o = SceneObject(P.next_id("well"), "well", False, Disk(float(x), float(y), 0.35), edge_m=0.02)
+        add(o)
+        wells.append(o)
+        a += rng.uniform(25, 45)
+
+    hazard_classes = _pick(rng, cfg.hazard_mix, cfg.n_hazards)
+    free_wells = list(wells)
+    for cls in hazard_classes:
+        if cls == "backflow" and free_wells:
+            w = free_wells.pop(int(rng.integers(len(free_wells))))
+            cx, cy = w.shape.cx, w.shape.cy
+            k = int(rng.integers(3, 6))
+            # water spreads over the road from the well (mostly landward, across the road)
+            spread = rng.uniform(0.6, 2.5)
+            offs = []
+            for _ in range(k):
+                da, dd = rng.normal(0, spread * 0.6), -abs(rng.normal(0, spread))
+                offs.append(levee.scene_xy(da, dd))
+            cen = np.array([[cx + ox, cy + oy] for ox, oy in offs] + [[cx, cy]])
+            sh = Blobs(cen, rng.uniform(0.4, 0.9, len(cen)) * spread * 0.8 + 0.3)
+            P.taken = [t for t in P.taken if t != w.shape.bbox]
+            o = SceneObject(P.next_id("backflow"), "backflow", True, sh, water_content=float(rng.uniform(0.85, 1.0)),
+                            flowing=True, edge_m=0.15)
+            add(o)
+            continue
+        if cls == "backflow":
+            cls = "seepage"
+        if cls == "seepage":
+            def mk():
+                a0 = P.a(4)
+                d0 = rng.uniform(TOE_D - 1.0, TOE_D + 2.5)
+                k = int(rng.integers(3, 8))
+                L = rng.uniform(2.0, 8.0)
+                cen = [levee.at(a0 + rng.uniform(-L / 2, L / 2), d0 + rng.normal(0, 0.7)) for _ in range(k)]
+                return SceneObject(P.next_id("seepage"), "seepage", True,
+                                   Blobs(np.array(cen), rng.uniform(0.5, 1.6, k)),
+                                   water_content=float(rng.uniform(0.45, 0.9)), flowing=True, edge_m=0.3)
+            try_place(mk)
+        elif cls == "piping":
+            def mk():
+                a0 = P.a(3)
+                d0 = rng.choice([rng.uniform(-22.3, -15.0), rng.uniform(-45.0, -31.0)])
+                x, y = levee.at(a0, d0)
+                r = rng.uniform(0.15, 1.0)
+                return SceneObject(P.next_id("piping"), "piping", True, Disk(float(x), float(y), float(r), _lumps(rng, 2, 0.12)),
+                                   water_content=1.0, flowing=True, edge_m=max(0.03, 0.15 * r))
+            try_place(mk)
+        elif cls == "leakage":
+            def mk():
+                a0 = P.a(4)
+                hw = rng.uniform(0.015, 0.05)
+                L = rng.uniform(2.0, 8.0)
+                if rng.random() < 0.6:  # down the land-side slope toward the toe
+                    d0, dd = rng.uniform(-15.0, -9.0), -1.0
+                else:  # across the outer road toward the farmland
+                    d0, dd = ROAD_D[1] - 0.2, -1.0
+                n = 8
+                t = np.linspace(0, L, n)
+                wig = np.cumsum(rng.normal(0, 0.12, n))
+                pts = np.array([levee.at(a0 + wig[i], d0 + dd * t[i]) for i in range(n)])
+                return SceneObject(P.next_id("leakage"), "leakage", True, Capsule(pts, float(hw)),
+                                   water_content=1.0, flowing=True, edge_m=max(0.01, hw * 0.5))
+            try_place(mk)
+
+    decoy_classes = _pick(rng, cfg.decoy_mix, cfg.n_decoys)
+    for cls in decoy_classes:
+        if cls in ("tree", "shadow"):
+            def mk():
+                # 'shadow' decoys: a tree standing where its shadow falls on the road / toe
+                d0 = rng.uniform(-34.0, -30.3) if cls == "tree" else rng.uniform(-36.0, -31.0)
+                x, y = levee.at(P.a(3), d0)
+                r = rng.uniform(1.5, 3.5)
+                return SceneObject(P.next_id("tree"), "tree", False, Disk(float(x), float(y), float(r), _lumps(rng)),
+                                   height_m=float(rng.uniform(5.0, 12.0)), edge_m=0.25)
+            try_place(mk)
+        elif cls == "puddle":
+            def mk():
+                a0 = P.a(3)
+                d0 = rng.choice([rng.uniform(ROAD_D[0] + 0.8, ROAD_D[1] - 0.8), rng.uniform(-3.0, 3.0),
+                                 rng.uniform(-40.0, -31.0)])
+                k = int(rng.integers(2, 5))
+                s = rng.uniform(0.3, 1.2)
+                cen = [levee.at(a0 + rng.normal(0, s), d0 + rng.normal(0, s * 0.5)) for _ in range(k)]
+                return SceneObject(P.next_id("puddle"), "puddle", False, Blobs(np.array(cen), rng.uniform(0.4, 1.0, k) * s + 0.2),
+                                   water_content=1.0, flowing=False, edge_m=0.1)
+            try_place(mk)
+        elif cls == "metal_roof":
+            def mk():
+                x, y = levee.at(P.a(8), rng.uniform(-44.0, -36.0))
+                return SceneObject(P.next_id("metal_roof"), "metal_roof", False,
+                                   Box(float(x), float(y), rng.uniform(3.0, 6.0), rng.uniform(2.5, 4.0), ang + rng.normal(0, 0.1)),
+                                   height_m=float(rng.uniform(3.0, 5.0)), edge_m=0.03)
+            try_place(mk)
+        elif cls == "vehicle":
+            def mk():
+                d0 = rng.choice([rng.uniform(ROAD_D[0] + 1.2, ROAD_D[1] - 1.5), rng.uniform(-2.0, 2.0)])
+                x, y = levee.at(P.a(4), d0)
+                return SceneObject(P.next_id("vehicle"), "vehicle", False,
+                                   Box(float(x), float(y), 2.3, 0.9, ang + rng.normal(0, 0.05)),
+                                   height_m=1.5, edge_m=0.03)
+            try_place(mk)
+
+    # background furniture: farmland tree rows and concrete-roofed buildings beyond the view
+    a = lo + rng.uniform(0, 10)
+    while a < hi:
+        def mk(a=a):
+            x, y = levee.at(a, rng.uniform(-60.0, -48.0))
+            return SceneObject(P.next_id("tree"), "tree", False, Disk(float(x), float(y), float(rng.uniform(2, 4)), _lumps(rng)),
+                               height_m=float(rng.uniform(6, 14)), edge_m=0.25)
+        try_place(mk, tries=3)
+        a += rng.uniform(6, 15)
+    for _ in range(max(1, int((hi - lo) / 120))):
+        def mk():
+            x, y = levee.at(P.a(8), rng.uniform(-68.0, -50.0))
+            return SceneObject(P.next_id("building"), "building", False,
+                               Box(float(x), float(y), rng.uniform(4, 8), rng.uniform(3, 5), ang + rng.normal(0, 0.1)),
+                               height_m=float(rng.uniform(3.0, 7.0)), edge_m=0.03)
+        try_place(mk, tries=10)
+
+    # shadows of every tall object while the sun is up
+    if sun_el_deg > 3.0:
+        az = np.radians(sun_az_deg)
+        away = -np.array([np.sin(az), np.cos(az)])  # shadows point away from the sun
+        for o in list(objs):
+            if o.height_m <= 0:
+                continue
+            # a canopy's shadow is its outline moved by the height of its centre of mass
+            hh = o.height_m * (0.75 if o.cls == "tree" else 1.0)
+            L = hh / np.tan(np.radians(sun_el_deg))
+            if L < 0.3:
+                continue
+            sh = Shifted(o.shape, float(away[0] * L), float(away[1] * L))
+            objs.append(SceneObject(f"shadow_of_{o.id}", "shadow", False, sh, edge_m=0.05 + 0.01 * L))
+    return objs
