@@ -1,0 +1,239 @@
+"""LiDAR LAS/LAZ reading in bounded-memory chunks (laspy + lazrs), CRS and intensity handling.
+
+Public API
+----------
+lidar_file_info(path, scan=True) -> dict
+    {path, n_points, las_version, point_format, crs (WKT-derived name or None), crs_epsg, crs_wkt,
+     bounds [xmin, ymin, zmin, xmax, ymax, zmax] (file units, from the header), and with scan=True
+     intensity_min, intensity_max, intensity_full_scale, classes {code: count}, has_gps_time}
+read_crs(path) -> pyproj.CRS | None   from the WKT VLR or the GeoTIFF keys (laspy parse_crs)
+intensity_full_scale(max_raw) -> int   255, 1023, 4095 or 65535: the smallest sensor range holding max_raw
+iter_lidar_chunks(paths, chunk_points=2_000_000, crs_override=None, target_crs=None, skipped=None)
+    -> Iterator[LidarChunk]
+LidarChunk: x, y, z (N,) float64 world metres (target CRS), intensity_raw (N,) uint16,
+    intensity_norm (N,) float32 0..1, classification (N,) uint8, gps_time (N,) float64 (NaN when the
+    point format has none), return_number, number_of_returns (N,) uint8, file (str)
+remove_outliers(x, y, z, nb_neighbors=20, std_ratio=2.0) -> (N,) bool keep mask (open3d)
+
+Intensity: LAS stores uint16, but sensors fill different ranges (DJI "reflectivity" 0-255, 8-bit
+sensors 0-255, 12-bit 0-4095, 10/12-bit values scaled to 16 bits 0-65535). Each file gets one
+first pass over its points (chunked) for its actual intensity range; intensity_norm = raw /
+full_scale, full_scale = the smallest of 255, 1023, 4095, 65535 >= the file's max. The raw value
+is kept. A file whose intensities are all zero has no intensity: FrameSkip for that file (recorded
+in `skipped` when a list is passed, else raised).
+
+CRS: the file's own (WKT VLR or GeoTIFF keys); else crs_override (flight.yaml's crs); else
+InputError. Points are reprojected to target_crs with pyproj when the CRSs differ. A US-foot
+projected CRS is converted to metres by the same transformation.
+
+Memory: only one chunk is alive at a time (about 50 bytes per point: 2 M points ~ 100 MB), so a
+50 M point flight stays far below 2 GB whatever the number of tiles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from levee_inspect.errors import FrameSkip, InputError
+
+FULL_SCALES = (255, 1023, 4095, 65535)
+
+
+@dataclass
+class LidarChunk:
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    intensity_raw: np.ndarray
+    intensity_norm: np.ndarray
+    classification: np.ndarray
+    gps_time: np.ndarray
+    return_number: np.ndarray
+    number_of_returns: np.ndarray
+    file: str
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+
+def intensity_full_scale(max_raw: int) -> int:
+    for fs in FULL_SCALES:
+        if max_raw <= fs:
+            return fs
+    return 65535
+
+
+def _open(path: Path):
+    import laspy
+
+    if not path.is_file():
+        raise InputError("LiDAR file not found", path=path)
+    if path.stat().st_size == 0:
+        raise FrameSkip("empty LAS/LAZ file (0 bytes)", path=path)
+    try:
+        return laspy.open(str(path))
+    except Exception as exc:  # noqa: BLE001 - laspy raises LaspyException / ValueError / OSError
+        raise FrameSkip(f"not a readable LAS/LAZ file ({type(exc).__name__}: {exc})", path=path) from exc
+
+
+def _header_crs(header):
+    try:
+        crs = header.parse_crs()
+    except Exception:  # noqa: BLE001 - empty or user-defined GeoKeys, broken WKT
+        return None
+    return crs
+
+
+def read_crs(path: str | Path):
+    """The CRS stored in a LAS/LAZ header (WKT VLR or GeoTIFF keys), or None."""
+    with _open(Path(path)) as f:
+        return _header_crs(f.header)
+
+
+def _scan(path: Path, chunk_points: int) -> dict:
+    """One chunked pass: intensity range, class counts, gps_time presence."""
+    classes = np.zeros(256, dtype=np.int64)
+    imin, imax, n = None, None, 0
+    has_gps = False
+    nonzero_intensity = 0
+    with _open(path) as f:
+        dims = set(f.header.point_format.dimension_names)
+        has_gps = "gps_time" in dims
+        try:
+            for pts in f.chunk_iterator(chunk_points):
+                inten = np.asarray(pts.intensity)
+                cls = np.asarray(pts.classification, dtype=np.uint8)
+                if len(inten):
+                    lo, hi = int(inten.min()), int(inten.max())
+                    imin = lo if imin is None else min(imin, lo)
+                    imax = hi if imax is None else max(imax, hi)
+                    nonzero_intensity += int(np.count_nonzero(inten))
+                classes += np.bincount(cls, minlength=256)
+                n += len(inten)
+        except FrameSkip:
+            raise
+        except Exception as exc:  # noqa: BLE001 - truncated / corrupt point data
+            raise FrameSkip(f"corrupt LAS/LAZ point data ({type(exc).__name__}: {exc})", path=path) from exc
+    return {
+        "n_scanned": n,
+        "intensity_min": imin,
+        "intensity_max": imax,
+        "nonzero_intensity": nonzero_intensity,
+        "classes": {int(c): int(k) for c, k in enumerate(classes) if k},
+        "has_gps_time": has_gps,
+    }
+
+
+def lidar_file_info(path: str | Path, scan: bool = True, chunk_points: int = 2_000_000) -> dict:
+    """What is in one LAS/LAZ file (see module docstring)."""
+    path = Path(path)
+    with _open(path) as f:
+        h = f.header
+        crs = _header_crs(h)
+        info = {
+            "path": str(path),
+            "n_points": int(h.point_count),
+            "las_version": f"{h.version.major}.{h.version.minor}",
+            "point_format": int(h.point_format.id),
+            "crs": None if crs is None else crs.name,
+            "crs_epsg": None if crs is None else crs.to_epsg(),
+            "crs_wkt": None if crs is None else crs.to_wkt(),
+            "bounds": [float(v) for v in (*h.mins, *h.maxs)],
+        }
+        # bounds order: xmin, ymin, zmin, xmax, ymax, zmax
+        info["bounds"] = [info["bounds"][i] for i in (0, 1, 2, 3, 4, 5)]
+    if scan:
+        s = _scan(path, chunk_points)
+        info.update({k: s[k] for k in ("intensity_min", "intensity_max", "classes", "has_gps_time")})
+        info["intensity_full_scale"] = (
+            None if s["intensity_max"] is None else intensity_full_scale(s["intensity_max"])
+        )
+        info["has_intensity"] = s["nonzero_intensity"] > 0
+    return info
+
+
+def iter_lidar_chunks(
+    paths: Sequence[str | Path],
+    chunk_points: int = 2_000_000,
+    crs_override=None,
+    target_crs=None,
+    skipped: list | None = None,
+) -> Iterator[LidarChunk]:
+    """Yield LidarChunks over all files in order (see module docstring for CRS / intensity rules).
+
+    skipped: if a list, files without intensity (or unreadable) are appended as {file, reason}
+    and iteration goes on; if None they raise FrameSkip. Missing CRS is always InputError."""
+    from pyproj import CRS, Transformer
+
+    tgt = None if target_crs is None else CRS.from_user_input(target_crs)
+    ovr = None if crs_override is None else CRS.from_user_input(crs_override)
+    for p in paths:
+        path = Path(p)
+        try:
+            scan = _scan(path, chunk_points)
+            if scan["n_scanned"] and scan["nonzero_intensity"] == 0:
+                raise FrameSkip(
+                    "LAS without intensity (all intensity values are 0)",
+                    path=path,
+                    hint="ranking needs LiDAR intensity",
+                )
+        except FrameSkip as exc:
+            if skipped is None:
+                raise
+            skipped.append({"file": str(path), "reason": exc.message})
+            continue
+        full_scale = np.float32(intensity_full_scale(scan["intensity_max"] or 0))
+        with _open(path) as f:
+            src = _header_crs(f.header) or ovr
+            if src is None:
+                raise InputError(
+                    "LAS/LAZ has no CRS (no WKT or GeoTIFF keys) and flight.yaml gives none",
+                    path=path,
+                    hint="add crs: to flight.yaml",
+                )
+            transformer = None
+            if tgt is not None and not src.equals(tgt):
+                transformer = Transformer.from_crs(src, tgt, always_xy=True)
+            dims = set(f.header.point_format.dimension_names)
+            for pts in f.chunk_iterator(chunk_points):
+                x = np.asarray(pts.x, dtype=np.float64)
+                y = np.asarray(pts.y, dtype=np.float64)
+                z = np.asarray(pts.z, dtype=np.float64)
+                if transformer is not None:
+                    x, y, z = (np.asarray(a, dtype=np.float64) for a in transformer.transform(x, y, z))
+                inten = np.asarray(pts.intensity, dtype=np.uint16)
+                n = len(x)
+                gps = np.asarray(pts.gps_time, dtype=np.float64) if "gps_time" in dims else np.full(n, np.nan)
+                yield LidarChunk(
+                    x=x,
+                    y=y,
+                    z=z,
+                    intensity_raw=inten,
+                    intensity_norm=(inten.astype(np.float32) / full_scale).astype(np.float32),
+                    classification=np.asarray(pts.classification, dtype=np.uint8),
+                    gps_time=gps,
+                    return_number=np.asarray(pts.return_number, dtype=np.uint8),
+                    number_of_returns=np.asarray(pts.number_of_returns, dtype=np.uint8),
+                    file=str(path),
+                )
+
+
+def remove_outliers(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, nb_neighbors: int = 20, std_ratio: float = 2.0
+) -> np.ndarray:
+    """(N,) bool keep-mask from open3d's statistical outlier removal (birds, multipath spikes).
+    Coordinates are centred first so float64 UTM values keep their precision in open3d."""
+    import open3d as o3d
+
+    pts = np.stack([x, y, z], axis=1)
+    if len(pts) <= nb_neighbors:
+        return np.ones(len(pts), dtype=bool)
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts - pts.mean(axis=0)))
+    _, idx = pc.remove_statistical_outlier(nb_neighbors=nb_neighbors, std_ratio=std_ratio)
+    keep = np.zeros(len(pts), dtype=bool)
+    keep[np.asarray(idx, dtype=np.int64)] = True
+    return keep
