@@ -53,7 +53,7 @@ def _pick(rng, mix: dict[str, float], n: int) -> list[str]:
         for e in extra:
             counts[e] += 1
     out = []
-    for k, c in zip(keys, counts):
+    for k, c in zip(keys, counts, strict=False):
         out += [k] * int(c)
     rng.shuffle(out)
     return out

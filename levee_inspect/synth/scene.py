@@ -64,6 +64,7 @@ class SceneConfig(BaseModel):
     netd_mk: float = Field(50.0, ge=0)
     extrinsic_yaw_deg: float = 0.8
     extrinsic_offset_px: tuple[float, float] = (6.0, -4.0)
+    lidar_points_target: int = Field(20_000_000, ge=1000)  # stored points (pulses are thinned uniformly)
     lidar_tile_points: int = Field(4_000_000, ge=1000)
 
     @field_validator("season")

@@ -115,7 +115,7 @@ class Capsule(Shape):
 
     def sd(self, x, y):
         best = np.full(np.shape(x), np.inf)
-        for a, b in zip(self.points[:-1], self.points[1:]):
+        for a, b in zip(self.points[:-1], self.points[1:], strict=False):
             ab = b - a
             t = np.clip(((x - a[0]) * ab[0] + (y - a[1]) * ab[1]) / max(ab @ ab, 1e-12), 0.0, 1.0)
             d = np.hypot(x - (a[0] + t * ab[0]), y - (a[1] + t * ab[1]))
@@ -146,7 +146,7 @@ class Blobs(Shape):
 
     def field(self, x, y):
         f = np.zeros(np.shape(x))
-        for (cx, cy), s, w in zip(self.centers, self.sigmas, self.weights):
+        for (cx, cy), s, w in zip(self.centers, self.sigmas, self.weights, strict=False):
             f = f + w * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * s * s))
         return f
 
