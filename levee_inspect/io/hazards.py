@@ -8,7 +8,8 @@ Public API:
     default_urgency(avg_intensity, high_below=10.0, medium_below=25.0) -> str
     chip_png_bytes(value, base_dir=None) -> bytes    PNG/JPEG bytes, a path, or a uint8 array -> image bytes
     chip_filenames(area) -> {kind: file name}         e.g. "r003_a0012_avg7.4_thermal.png" (paper: Avg in name)
-    write_chips(areas, chip_dir) -> list[HazardArea]  writes chip files; returns copies whose chips are paths
+    chip_files(areas) -> [{kind: (file name, bytes)}]  names unique across areas
+    write_chips(areas, chip_dir) -> list[HazardArea]  writes the chip folder; returns copies whose chips are paths
     write_geojson(areas, path) -> Path                RFC 7946 FeatureCollection, one Feature per area
     read_geojson(path) -> list[HazardArea]
     write_csv(areas, path) -> Path                    one row per area, columns CSV_COLUMNS
@@ -226,27 +227,53 @@ def chip_filenames(area: HazardArea | dict, ext: str = "png") -> dict[str, str]:
     return {kind: f"{stem}_{kind}.{ext}" for kind in CHIP_KINDS}
 
 
-def write_chips(areas, chip_dir: str | os.PathLike) -> list[HazardArea]:
-    """Write every area's chips into chip_dir (created) under chip_filenames(); atomic per file.
-
-    Returns copies of the areas whose .chips map kind -> absolute path string of the written file.
-    """
-    from levee_inspect.io.atomic import atomic_write_bytes
-
-    d = Path(chip_dir)
-    d.mkdir(parents=True, exist_ok=True)
+def chip_files(areas) -> list[dict[str, tuple[str, bytes]]]:
+    """Per area (in the order given): kind -> (file name, image bytes); names made unique across areas."""
+    used: set[str] = set()
     out = []
-    for a in _sorted_areas(areas):
-        new_chips = {}
-        for kind, value in a.chips.items():
+    for a in (_as_area(x) for x in areas):
+        d = {}
+        for kind in CHIP_KINDS:
+            value = a.chips.get(kind)
             if value is None:
                 continue
             data = chip_png_bytes(value)
             name = chip_filenames(a, ext=_image_ext(data))[kind]
-            atomic_write_bytes(d / name, data)
-            new_chips[kind] = str((d / name).resolve())
-        out.append(replace(a, chips=new_chips, frames=list(a.frames), extra=dict(a.extra)))
+            base, ext = os.path.splitext(name)
+            i = 1
+            while name in used:  # equal ranks and ids: keep every chip rather than overwrite one
+                name = f"{base}_{i}{ext}"
+                i += 1
+            used.add(name)
+            d[kind] = (name, data)
+        out.append(d)
     return out
+
+
+def write_chips(areas, chip_dir: str | os.PathLike) -> list[HazardArea]:
+    """Write every area's chips into chip_dir under chip_filenames(), replacing the folder as a whole.
+
+    The folder is published atomically (levee_inspect.io.atomic.atomic_dir), so chips of an earlier run
+    with other ranks do not linger. chip_dir must be a folder of chips only: if it holds anything but
+    .png/.jpg files, ValueError (nothing is deleted). Returns copies of the areas whose .chips map
+    kind -> absolute path string of the written file.
+    """
+    from levee_inspect.io.atomic import atomic_dir
+
+    d = Path(chip_dir)
+    if d.exists():
+        foreign = sorted(p.name for p in d.iterdir() if p.is_dir() or p.suffix.lower() not in (".png", ".jpg"))
+        if foreign or not d.is_dir():
+            raise ValueError(f"{d}: chip folder holds other files ({foreign[:3]}); give chips a folder of their own")
+    areas = _sorted_areas(areas)
+    files = chip_files(areas)  # read every source image before the old folder is swapped out
+    with atomic_dir(d) as tmp:
+        for c in files:
+            for name, data in c.values():
+                (tmp / name).write_bytes(data)
+    final = d.resolve()
+    return [replace(a, chips={k: str(final / name) for k, (name, _data) in c.items()}, frames=list(a.frames),
+                    extra=dict(a.extra)) for a, c in zip(areas, files, strict=True)]
 
 
 # ----------------------------------------------------------------------------------------- GeoJSON

@@ -33,10 +33,8 @@ from levee_inspect.io.atomic import atomic_write_bytes, atomic_write_text, atomi
 from levee_inspect.io.hazards import (
     CHIP_KINDS,
     HazardArea,
-    _image_ext,
     _sorted_areas,
-    chip_filenames,
-    chip_png_bytes,
+    chip_files,
 )
 
 URGENCY_COLOURS_KML = {"high": "ff0000ff", "medium": "ff008cff", "low": "ff00ffff"}
@@ -175,33 +173,10 @@ def build_kml(
     return kml.kml(format=True)
 
 
-def _unique_names(areas: list[HazardArea]) -> list[dict[str, tuple[str, bytes]]]:
-    """Per area: kind -> (file name, image bytes), names unique within the archive."""
-    used: set[str] = set()
-    out = []
-    for a in areas:
-        d = {}
-        for kind in CHIP_KINDS:
-            value = a.chips.get(kind)
-            if value is None:
-                continue
-            data = chip_png_bytes(value)
-            name = chip_filenames(a, ext=_image_ext(data))[kind]
-            base, ext = os.path.splitext(name)
-            i = 1
-            while name in used:  # equal ranks and ids: keep every chip rather than overwrite one
-                name = f"{base}_{i}{ext}"
-                i += 1
-            used.add(name)
-            d[kind] = (name, data)
-        out.append(d)
-    return out
-
-
 def write_kmz(areas, path: str | os.PathLike, title: str, flight_path_lonlat=None) -> Path:
     """Write a KMZ (zip: doc.kml first, then files/...) atomically; chips embedded under files/."""
     sorted_areas = _sorted_areas(areas)
-    chips = _unique_names(sorted_areas)
+    chips = chip_files(sorted_areas)
     by_id = {id(a): c for a, c in zip(sorted_areas, chips, strict=True)}
 
     def href(a: HazardArea) -> dict[str, str]:
@@ -234,11 +209,14 @@ def write_kml(areas, path: str | os.PathLike, title: str, flight_path_lonlat=Non
         cdir = Path(chip_dir)
         cdir.mkdir(parents=True, exist_ok=True)
         rel = Path(os.path.relpath(cdir.resolve(), p.resolve().parent)).as_posix()
-        chips = _unique_names(sorted_areas)
+        chips = chip_files(sorted_areas)
         by_id = {}
         for a, c in zip(sorted_areas, chips, strict=True):
             for name, data in c.values():
-                atomic_write_bytes(cdir / name, data)
+                # write_outputs has usually written this very file already: skip identical rewrites (fsyncs)
+                target = cdir / name
+                if not (target.is_file() and target.read_bytes() == data):
+                    atomic_write_bytes(target, data)
             by_id[id(a)] = {k: f"{rel}/{name}" for k, (name, _d) in c.items()}
         atomic_write_bytes(cdir / _ICON_NAME, _icon_png())
         icon = f"{rel}/{_ICON_NAME}"

@@ -163,3 +163,25 @@ def test_csv_columns_and_values(tmp_path):
     first = path.read_bytes()
     write_csv(areas, path)
     assert path.read_bytes() == first
+
+
+def test_write_chips_replaces_folder_and_refuses_foreign(tmp_path):
+    d = tmp_path / "chips"
+    write_chips([_area(rank=1, chips={"thermal": np.zeros((4, 4), np.uint8)})], d)
+    assert [p.name for p in d.iterdir()] == ["r001_a0001_avg7.4_thermal.png"]
+    # a rerun with other ranks: the old rank's chip must not linger
+    out = write_chips([_area(rank=2, chips={"lidar": np.ones((4, 4), np.uint8)})], d)
+    assert [p.name for p in d.iterdir()] == ["r002_a0002_avg7.4_lidar.png"]
+    assert out[0].chips == {"lidar": str((d / "r002_a0002_avg7.4_lidar.png").resolve())}
+    # chips that already are files inside the folder survive their own rewrite
+    again = write_chips(out, d)
+    assert chip_png_bytes(again[0].chips["lidar"]) == chip_png_bytes(np.ones((4, 4), np.uint8))
+    # two areas with the same rank and id keep both chips
+    twins = write_chips([_area(rank=5, chips={"rgb": np.zeros((3, 3, 3), np.uint8)}),
+                         _area(rank=5, chips={"rgb": np.ones((3, 3, 3), np.uint8)})], d)
+    assert sorted(p.name for p in d.iterdir()) == ["r005_a0005_avg7.4_rgb.png", "r005_a0005_avg7.4_rgb_1.png"]
+    assert twins[0].chips["rgb"] != twins[1].chips["rgb"]
+    (tmp_path / "hazards.csv").write_text("keep me")
+    with pytest.raises(ValueError, match="other files"):
+        write_chips([_area()], tmp_path)
+    assert (tmp_path / "hazards.csv").read_text() == "keep me"
