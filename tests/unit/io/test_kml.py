@@ -153,3 +153,40 @@ def test_kmz_is_deterministic(tmp_path):
         strip = re.compile(rb' id="[^"]*"|<styleUrl>#[^<]*</styleUrl>')
         assert strip.sub(b"", za.read("doc.kml")) == strip.sub(b"", zb.read("doc.kml"))
     assert len(a) > 0 and len(b) > 0
+
+
+_WRITER = r"""
+import sys, numpy as np
+from levee_inspect.io.hazards import HazardArea
+from levee_inspect.io.kml import write_kmz
+import cv2
+rng = np.random.default_rng(int(sys.argv[2]))
+# pre-encoded, incompressible chips: most of each loop is spent inside the file write, where a kill lands
+png = cv2.imencode(".png", rng.integers(0, 255, (700, 700, 3), np.uint8))[1].tobytes()
+areas = [HazardArea(rank=i + 1, area_id=str(i), lon_deg=128.6, lat_deg=35.87, urgency="high",
+                    chips={"rgb": png}) for i in range(8)]
+print("ready", flush=True)
+while True:
+    write_kmz(areas, sys.argv[1], title="t")
+"""
+
+
+def test_kmz_survives_sigkill_mid_write(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "hazards.kmz"
+    write_kmz(_areas(), path, title="old")
+    for k in range(4):
+        p = subprocess.Popen([sys.executable, "-c", _WRITER, str(path), str(k)], stdout=subprocess.PIPE)
+        assert p.stdout.readline().strip() == b"ready"
+        time.sleep(0.25 + 0.13 * k)  # somewhere inside a write
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        with zipfile.ZipFile(path) as z:  # always a complete archive: the old one or a new one
+            assert z.testzip() is None and z.namelist()[0] == "doc.kml"
+            ET.fromstring(z.read("doc.kml"))
+    leftovers = [q.name for q in tmp_path.iterdir() if q.name != "hazards.kmz"]
+    assert all(n.startswith(".hazards.kmz.") and n.endswith(".tmp") for n in leftovers)
