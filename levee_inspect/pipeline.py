@@ -26,7 +26,7 @@ from levee_inspect.config import StageConfig, load_yaml
 from levee_inspect.errors import ConfigError
 
 
-class Stage(ABC):
+class Stage:
     """Base of all stage types. Subclass FlightStage or FrameStage."""
 
     name: ClassVar[str] = ""
@@ -42,7 +42,7 @@ class Stage(ABC):
         self.config = config
 
 
-class FlightStage(Stage):
+class FlightStage(Stage, ABC):
     """Runs once per flight: run(inputs, out_dir, ctx) -> meta dict (stored in the manifest).
 
     Optional keys of the returned meta: "frames" (list of frame ids this output describes),
@@ -57,7 +57,7 @@ class FlightStage(Stage):
         """Compute the stage's output into out_dir; return its meta."""
 
 
-class FrameStage(Stage):
+class FrameStage(Stage, ABC):
     """Runs per frame: run_frame(frame_id, inputs, out_dir) -> meta dict, cached per frame.
 
     `frames_from` names the input slot whose frames this stage maps over. Raising

@@ -222,7 +222,8 @@ class Runner:
             inputs = {slot: self._stage_input(ref) for slot, ref in node.inputs.items()}
             tmp = self.cache.new_temp()
             try:
-                meta = inst.run(inputs, tmp, self.settings.runtime()) or {}
+                ctx = dict(self.settings.runtime(), hash_file=self.cache.hash_raw)
+                meta = inst.run(inputs, tmp, ctx) or {}
             except BaseException:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise
@@ -502,7 +503,7 @@ def format_summary(record: dict) -> str:
             str(s["frames_total"]) if s["frames_total"] else "-")
         rows.append((sid, s["cache"], f"{s['seconds']:.2f}", frames, str(len(s["skipped"]))))
     widths = [max(len(r[i]) for r in rows) for i in range(5)]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     lines.append(f"total {record['seconds']:.2f} s; run {record['run_id']}")
     return "\n".join(lines)

@@ -4,4 +4,15 @@ REGISTRY maps a stage type (as written in pipelines/*.yaml) to 'module:Class'; m
 imported only when a pipeline uses them.
 """
 
-REGISTRY: dict[str, str] = {}
+REGISTRY: dict[str, str] = {
+    "ingest": "levee_inspect.stages.ingest:Ingest",
+    "lidar": "levee_inspect.stages.lidar:Lidar",
+    "extrinsics": "levee_inspect.stages.extrinsics:Extrinsics",
+    "enhance": "levee_inspect.stages.enhance:Enhance",
+    "align": "levee_inspect.stages.align:Align",
+    "segment": "levee_inspect.stages.segment:Segment",
+    "dilate": "levee_inspect.stages.dilate:Dilate",
+    "rank": "levee_inspect.stages.rank:Rank",
+    "locate": "levee_inspect.stages.locate:Locate",
+    "export": "levee_inspect.stages.export:Export",
+}

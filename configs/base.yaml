@@ -1,0 +1,36 @@
+# Defaults for the paper's rig (AlphaAir 450 + FLIR Vue Pro R, configs/rigs/aa450_vuepro.yaml).
+# Values only, one key per stage id of pipelines/multilevel.yaml; works for any flight of the
+# rig (its flight.yaml supplies what differs). Every key is optional: code defaults fill in.
+ingest:
+  max_pair_dt_s: 1.0
+lidar:
+  cell_m: 0.10            # holds ~15-20 returns at the paper's density (thermal GSD is 2.7 cm)
+extrinsics:
+  method: superpoint      # paper 3.2.2; sift/orb/akaze are the classical fallbacks
+  model: homography
+  ratio: 0.9
+  slope_deg: 5.0          # eq. 2 tolerance
+  n_pairs: 4              # paper 4.1: four pairs pooled
+enhance:
+  method: percentile      # eq. 3 with robust limits
+  polarity: cold          # summer flood: seep water is colder; invert so cold is bright
+  low_pct: 0.5
+  high_pct: 99.5
+segment:
+  weights: dnanet_sim.pt
+  threshold: 0.5
+align:
+  time_offset: pos        # eq. 4 with the POS velocity vector
+  lidar_view: ortho       # the paper's point-cloud image, cropped like the RGB
+dilate:
+  units: px               # the paper: bbox < 10 px -> dilate 5 px
+  min_size_px: 10
+  dilate_px: 5
+rank:
+  rule: evidence
+  urgency_avg: 10.0       # the paper's Avg < 10 on the 8-bit intensity image
+locate:
+  through: rgb
+  merge_m: 0.5
+export:
+  chip_px: 192

@@ -1,0 +1,107 @@
+"""Thermal <-> RGB <-> LiDAR alignment geometry (paper 3.2.2, 3.3.2, eq. 4).
+
+- `ground_homography`: the thermal->RGB pixel homography induced by a ground plane, from two
+  camera poses (the rig's prior before calibration, and a check of calibrated ones).
+- `time_offset_shift_px`: where the ground of thermal frame i appears relative to the
+  calibration geometry, because the thermal frame was taken (delta_t_i - delta_t_std)
+  seconds later (NUC pauses, soft sync) than in the calibration pairs. Two modes:
+    "eq4": the paper's eq. 4, displacement (dt_i - dt_std) * V_UAV along the yaw heading
+           theta (north component cos theta, east component sin theta, yaw clockwise from
+           north), divided by GSD_TIR;
+    "pos": the trajectory's velocity vector at the trigger times (handles wind crab, where
+           the heading is not the track, and speed changes).
+  Both displacements are projected into the thermal image axes (our images are not north-up:
+  their top points forward), so the shift is s = -(R_wc^T d_w)[:2] / GSD in thermal px and
+  the thermal->RGB map of frame i is H_i = H_cal . T(-s).
+- `sample_raster_through_pixels`: LiDAR rasters seen through given pixels of a camera
+  (used for the paper's point-cloud image, cropped like the RGB).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def translation(dx: float, dy: float) -> np.ndarray:
+    return np.array([[1.0, 0.0, dx], [0.0, 1.0, dy], [0.0, 0.0, 1.0]])
+
+
+def scale_h(f: float) -> np.ndarray:
+    """Pixel-centre-consistent rescale of pixel coordinates by f (e.g. a 1/4 JPEG decode)."""
+    return np.array([[f, 0.0, 0.5 * f - 0.5], [0.0, f, 0.5 * f - 0.5], [0.0, 0.0, 1.0]])
+
+
+def ground_homography(cam_t, pose_t, cam_r, pose_r, ground_z: float) -> np.ndarray:
+    """(3, 3) thermal px -> RGB px through the horizontal plane z = ground_z."""
+    w, h = cam_t.width, cam_t.height
+    uv = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1], [w / 2, h / 2]], dtype=np.float64)
+    d = pose_t.cam_to_world_dirs(cam_t.rays(uv))
+    t = (ground_z - pose_t.center_w[2]) / d[:, 2]
+    pts = pose_t.center_w + t[:, None] * d
+    q, _ = cam_r.project(pose_r.world_to_cam(pts))
+    import cv2
+
+    H, _ = cv2.findHomography(uv.astype(np.float32), q.astype(np.float32), 0)
+    return H
+
+
+def displacement_w(mode: str, dt_s: float, speed_mps: float, yaw_deg: float, velocity_w) -> np.ndarray:
+    """(3,) world displacement of the UAV over dt_s (eq. 4 reading or POS velocity)."""
+    if mode == "eq4":
+        th = np.radians(yaw_deg)
+        return np.array([np.sin(th), np.cos(th), 0.0]) * speed_mps * dt_s
+    if mode == "pos":
+        v = np.asarray(velocity_w, dtype=np.float64)
+        return np.array([v[0], v[1], 0.0]) * dt_s
+    if mode == "none":
+        return np.zeros(3)
+    raise ValueError(f"unknown time-offset mode {mode!r} (allowed: eq4, pos, none)")
+
+
+def time_offset_shift_px(mode: str, dt_i_s: float, dt_std_s: float, speed_mps: float, yaw_deg: float,
+                         velocity_w, R_wc, gsd_m: float) -> np.ndarray:
+    """(2,) image shift (du, dv) in thermal px of the ground of frame i vs the calibration."""
+    d_w = displacement_w(mode, dt_i_s - dt_std_s, speed_mps, yaw_deg, velocity_w)
+    d_c = np.asarray(R_wc, dtype=np.float64).T @ d_w
+    return -d_c[:2] / gsd_m
+
+
+def frame_homography(H_cal, shift_px) -> np.ndarray:
+    """Thermal px of frame i -> RGB px: undo the time-offset shift, then the calibration."""
+    return np.asarray(H_cal, dtype=np.float64) @ translation(-float(shift_px[0]), -float(shift_px[1]))
+
+
+def apply_h(H, pts) -> np.ndarray:
+    p = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    q = np.c_[p, np.ones(len(p))] @ np.asarray(H, dtype=np.float64).T
+    return q[:, :2] / q[:, 2:3]
+
+
+def ground_points(cam, pose, uv, dsm) -> np.ndarray:
+    """(N, 3) world points where the rays of pixels uv meet the DSM (fast fixed point, exact
+    march for the pixels where it does not converge, e.g. at tree and building edges)."""
+    from levee_inspect.geometry.georef import _fixed_point, _march, _rays_world
+
+    d = _rays_world(cam, pose, uv)
+    o = np.broadcast_to(np.asarray(pose.center_w, dtype=np.float64), d.shape).copy()
+    sub = np.asarray(dsm.values[::7, ::7])
+    sub = sub[np.isfinite(sub)]
+    z0 = float(np.median(sub)) if sub.size else 0.0
+    pts, conv = _fixed_point(o, d, dsm, z0)
+    bad = ~conv
+    if bad.any():
+        pts[bad] = _march(o[bad], d[bad], dsm, None, 30)
+    return pts
+
+
+def sample_raster_through_pixels(cam, pose, uv, rasters: dict, dsm) -> tuple[dict, np.ndarray]:
+    """Sample each raster (nearest cell) where the pixels' rays meet the DSM.
+    Returns ({name: (N,) float64, NaN where no hit}, (N, 3) world points)."""
+    pts = ground_points(cam, pose, uv, dsm)
+    good = np.isfinite(pts).all(axis=1)
+    out = {}
+    for name, r in rasters.items():
+        v = np.full(len(pts), np.nan)
+        v[good] = r.sample(pts[good, :2], method="nearest")
+        out[name] = v
+    return out, pts

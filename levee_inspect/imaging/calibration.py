@@ -1,0 +1,165 @@
+"""Thermal->RGB extrinsics from a flight's own pairs (paper 3.2.2, 4.1), used by the
+`extrinsics` stage and the `calibrate` command.
+
+Pairs are chosen automatically: frames whose delta_t is the flight's usual one (no NUC
+delay, so delta_t_std is well defined), spread along the flight (one per segment), with the
+most thermal texture (mean gradient of the stretched frame). Each pair is registered by
+imaging.matching.register_pair; the inliers of all measured pairs are pooled into one least
+squares fit; sanity checks guard the result; the rig's prior is the last fallback.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from levee_inspect.geometry.alignment import apply_h, ground_homography, scale_h
+
+
+def _poses(row: dict, info: dict):
+    from levee_inspect.geometry.camera import CameraModel
+    from levee_inspect.geometry.pose import CameraPose
+
+    cam_t = CameraModel.from_dict(info["thermal_cam"])
+    cam_r = CameraModel.from_dict(info["rgb_cam"])
+    pt = CameraPose(np.asarray(row["center_w"]), np.asarray(row["R_wc"]))
+    pr = CameraPose(np.asarray(row["rgb_center_w"]), np.asarray(row["rgb_R_wc"]))
+    return cam_t, cam_r, pt, pr
+
+
+def ground_z_under(row: dict, lidar_dir: Path | None) -> float:
+    """DSM height under the thermal camera (median over a 5 m window), or POS z - 30 m."""
+    if lidar_dir is not None:
+        from levee_inspect.stages.lidar import load_rasters
+
+        r = load_rasters(lidar_dir)["dtm_m"]
+        c = np.asarray(row["center_w"][:2])
+        g = np.mgrid[-2.5:2.6:0.5, -2.5:2.6:0.5].reshape(2, -1).T + c
+        z = r.sample(g)
+        z = z[np.isfinite(z)]
+        if z.size:
+            return float(np.median(z))
+    return float(row["center_w"][2]) - 30.0
+
+
+def prior_homography(row: dict, info: dict, lidar_dir: Path | None) -> np.ndarray:
+    """The rig's nominal thermal->RGB map for this pair: both poses from the POS, the nominal
+    mounting, through the ground plane under the camera."""
+    cam_t, cam_r, pt, pr = _poses(row, info)
+    return ground_homography(cam_t, pt, cam_r, pr, ground_z_under(row, lidar_dir))
+
+
+def thermal_gray(row: dict) -> np.ndarray:
+    """Thermal frame as uint8 for matching: percentile stretch, warm = bright (no inversion),
+    so its polarity is the natural one of an LWIR image."""
+    from levee_inspect.imaging.enhance import enhance
+    from levee_inspect.io.thermal import read_thermal
+
+    return enhance(read_thermal(row["thermal_path"]).temp_c, method="percentile", polarity="warm",
+                   low_pct=1.0, high_pct=99.0)
+
+
+def rgb_for_matching(row: dict, info: dict) -> tuple[np.ndarray, int, float]:
+    """(BGR at a reduced decode, reduce factor, extra scale to the thermal GSD)."""
+    from levee_inspect.geometry.camera import CameraModel
+    from levee_inspect.io.rgb import choose_reduce, read_rgb
+
+    cam_t = CameraModel.from_dict(info["thermal_cam"])
+    cam_r = CameraModel.from_dict(info["rgb_cam"])
+    g_t = cam_t.pixel_size_m / cam_t.focal_m
+    g_r = cam_r.pixel_size_m / cam_r.focal_m
+    red = choose_reduce(g_r, g_t)
+    bgr, _ = read_rgb(row["rgb_path"], reduce=red)
+    f = min(1.0, (g_r * red) / g_t)  # remaining resize so both share the thermal GSD (eq. 1)
+    return bgr, red, f
+
+
+def texture_score(gray: np.ndarray) -> float:
+    gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3)
+    return float(np.mean(np.hypot(gx, gy)))
+
+
+def choose_pairs(rows: list[dict], n_pairs: int, candidates: int, dt_tol_s: float) -> tuple[list[int], list[int]]:
+    """Indices of calibration pairs (most texture per flight segment) and of the candidates."""
+    dts = np.array([r["delta_t_s"] for r in rows])
+    med = float(np.median(dts))
+    ok = [i for i in range(len(rows)) if abs(dts[i] - med) <= dt_tol_s] or list(range(len(rows)))
+    step = max(1, len(ok) // max(1, candidates))
+    cand = ok[::step][:candidates]
+    scores = {i: texture_score(thermal_gray(rows[i])) for i in cand}
+    segs = np.array_split(np.array(cand), min(n_pairs, len(cand)))
+    chosen = [int(max(s, key=lambda i: scores[int(i)])) for s in segs if len(s)]
+    return chosen, cand
+
+
+def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, cfg) -> dict:
+    """Pool the inliers of cfg.n_pairs matched pairs into one thermal->full-res-RGB transform.
+    Returns a JSON-able dict (H_thermal_to_rgb, delta_t_std_s, pairs, residuals, fallbacks)."""
+    from levee_inspect.imaging.matching import assess_transform, pooled_least_squares, register_pair
+
+    rig = info.get("rig_extrinsics") or {}
+    if cfg.use_rig_extrinsics and rig.get("H_thermal_to_rgb") is not None:
+        return {"H_thermal_to_rgb": rig["H_thermal_to_rgb"], "delta_t_std_s": float(rig.get("delta_t_std_s", 0.0)),
+                "method": "rig", "pairs": [], "n_inliers": 0, "fallbacks": [], "residual_px": None, "ok": True}
+    chosen, _cand = choose_pairs(rows, cfg.n_pairs, cfg.candidates, cfg.dt_tolerance_s)
+    sets, pairs, fallbacks = [], [], []
+    for i in chosen:
+        row = rows[i]
+        gray = thermal_gray(row)
+        bgr, red, f = rgb_for_matching(row, info)
+        prior_full = prior_homography(row, info, lidar_dir)
+        S = scale_h(1.0 / red)  # full-res RGB px -> decoded px
+        rep = register_pair(gray, bgr, method=cfg.method, model=cfg.model, ratio=cfg.ratio,
+                            slope_deg=cfg.slope_deg or None, prior_H=S @ prior_full, rgb_scale_to_thermal=f,
+                            ransac=cfg.ransac, thresh_px=cfg.thresh_px, fallback=tuple(cfg.fallback))
+        rec = {"frame": row["stem"], "delta_t_s": row["delta_t_s"], "method": rep["method_used"], "ok": bool(rep["ok"]),
+               "n_matches": int(rep["n_matches"]), "n_inliers": int(rep["n_inliers"]), "steps": rep["fallbacks"]}
+        pairs.append(rec)
+        if rep["ok"] and rep.get("inliers_t"):
+            S_inv = np.linalg.inv(S)
+            pts_r_full = apply_h(S_inv, np.asarray(rep["inliers_r"]))
+            sets.append((np.asarray(rep["inliers_t"], dtype=np.float64), pts_r_full))
+        elif rep["ok"] and rep["H"] is not None:
+            # a transform without point sets (ECC): sample it on a grid so it can be pooled
+            g = np.mgrid[0:gray.shape[1]:64, 0:gray.shape[0]:64].reshape(2, -1).T.astype(np.float64)
+            Hf = np.linalg.inv(S) @ np.asarray(rep["H"], dtype=np.float64)
+            sets.append((g, apply_h(Hf, g)))
+    used = [p for p in pairs if p["ok"]]
+    H, method, residual = None, "prior", None
+    shape_t = (int(info["thermal_cam"]["height"]), int(info["thermal_cam"]["width"]))
+    shape_r = (int(info["rgb_cam"]["height"]), int(info["rgb_cam"]["width"]))
+    if sets:
+        H = pooled_least_squares(sets, model=cfg.model)
+        pts_t = np.concatenate([s[0] for s in sets])
+        pts_r = np.concatenate([s[1] for s in sets])
+        res = np.linalg.norm(apply_h(H, pts_t) - pts_r, axis=1)
+        # residuals in thermal px: the RGB-px error over the RGB/thermal GSD ratio
+        g_ratio = (info["rgb_cam"]["pixel_um"] / info["rgb_cam"]["focal_mm"]) / (
+            info["thermal_cam"]["pixel_um"] / info["thermal_cam"]["focal_mm"])
+        residual = {"median_px": float(np.median(res) * g_ratio), "p95_px": float(np.percentile(res, 95) * g_ratio),
+                    "n": int(len(res))}
+        ok, reasons = assess_transform(H, pts_t, shape_t, shape_r)
+        if ok:
+            method = "+".join(sorted({p["method"] for p in used}))
+        else:
+            fallbacks.append({"step": "pooled", "ok": False, "reasons": reasons})
+            H = None
+    if H is None:
+        mid = rows[len(rows) // 2]
+        H = prior_homography(mid, info, lidar_dir)
+        used = []
+        fallbacks.append({"step": "prior", "ok": True, "reasons": ["no measured pair passed: rig prior"]})
+    dts = [p["delta_t_s"] for p in used] or [float(np.median([r["delta_t_s"] for r in rows]))]
+    return {
+        "H_thermal_to_rgb": np.asarray(H).tolist(),
+        "delta_t_std_s": float(np.mean(dts)),
+        "method": method,
+        "pairs": pairs,
+        "n_inliers": int(sum(len(s[0]) for s in sets)) if method != "prior" else 0,
+        "fallbacks": fallbacks,
+        "residual_px": residual,
+        "ok": method != "prior",
+    }

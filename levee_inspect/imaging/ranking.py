@@ -1,0 +1,118 @@
+"""Per-region evidence and the ranking rules of the `rank` stage (paper 3.4, 4.4).
+
+The paper multiplies each dilated mask with the point-cloud intensity image, takes the
+mean echo intensity Avg_mask_i inside it, and sorts ascending: "lower values of Avg
+indicate higher water content, [which] signifies a higher potential risk level". Pixels
+with no LiDAR return count as zero (water returns nothing). Beyond the paper this module
+also measures the void fraction, the temperature contrast against a ring around the region
+(flowing seep water stays near the river temperature, standing puddles drift to ambient),
+and the region's mean temperature, and offers score rules that combine them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from levee_inspect.imaging.dilation import RegionMask
+
+
+def ring_mask(region_full: np.ndarray, inner_px: int, width_px: int) -> np.ndarray:
+    """A band of width_px pixels starting inner_px outside the region (bool, same shape)."""
+    k1 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * inner_px + 1, 2 * inner_px + 1))
+    k2 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * (inner_px + width_px) + 1,) * 2)
+    m = region_full.astype(np.uint8)
+    inner = cv2.dilate(m, k1) > 0 if inner_px > 0 else region_full
+    outer = cv2.dilate(m, k2) > 0
+    return outer & ~inner
+
+
+def measure_region(
+    region: RegionMask,
+    raw_region: RegionMask | None,
+    intensity8: np.ndarray,
+    void: np.ndarray,
+    temp_c: np.ndarray,
+    gsd_m: float,
+    ring_inner_px: int = 3,
+    ring_width_px: int = 6,
+) -> dict:
+    """Evidence for one region.
+
+    region: the dilated mask (used for the LiDAR sample, as the paper).
+    raw_region: the undilated mask (used for temperatures and area); defaults to region.
+    intensity8: (H, W) float32 LiDAR intensity image in the thermal grid, 0..255, NaN where
+        the frame sees nothing of the LiDAR (outside its coverage).
+    void: (H, W) bool, True where the LiDAR had no return though it should have (true void).
+    temp_c: (H, W) float32 deg C.
+    """
+    shape = temp_c.shape
+    raw_region = raw_region or region
+    dm = region.full(shape)
+    rm = raw_region.full(shape)
+    sample = intensity8[dm]
+    covered = np.isfinite(sample)
+    vals = np.where(covered, sample, 0.0)
+    vvals = void[dm]
+    # voids count as zero (paper); NaN (no LiDAR coverage at all) is left out of the mean
+    vals = np.where(vvals, 0.0, vals)
+    n_cov = int((covered | vvals).sum())
+    avg = float(vals[covered | vvals].mean()) if n_cov else float("nan")
+    void_frac = float(vvals.mean()) if vvals.size else 0.0
+    t_in = temp_c[rm]
+    ring = ring_mask(rm, ring_inner_px, ring_width_px)
+    t_ring = temp_c[ring]
+    t_ring = t_ring[np.isfinite(t_ring)]
+    mean_t = float(np.nanmean(t_in)) if t_in.size else float("nan")
+    ring_t = float(np.median(t_ring)) if t_ring.size else float("nan")
+    ys, xs = np.nonzero(rm)
+    return {
+        "avg_intensity": avg,
+        "void_fraction": void_frac,
+        "lidar_coverage": float(n_cov / max(1, dm.sum())),
+        "mean_temp_c": mean_t,
+        "ring_temp_c": ring_t,
+        "delta_t_c": mean_t - ring_t if math.isfinite(ring_t) else float("nan"),
+        "min_temp_c": float(np.nanmin(t_in)) if t_in.size else float("nan"),
+        "area_px": int(rm.sum()),
+        "area_m2": float(rm.sum()) * gsd_m * gsd_m,
+        "centroid_px": [float(xs.mean()), float(ys.mean())] if xs.size else [float("nan")] * 2,
+        "bbox_px": [raw_region.x, raw_region.y, raw_region.w, raw_region.h],
+        "dilated": bool(region.dilated),
+    }
+
+
+def score(ev: dict, rule: str, polarity: str = "cold", delta_t_ref_c: float = 3.0, avg_ref: float = 60.0) -> float:
+    """Urgency score, higher = more urgent.
+
+    paper:    -Avg (ascending Avg = descending score)
+    evidence: water evidence (low Avg, voids) times thermal evidence (contrast in the
+              expected direction, relative to delta_t_ref_c), so a dry cold shadow and a
+              lukewarm puddle both rank below a cold wet seep.
+    """
+    avg = ev["avg_intensity"]
+    if rule == "paper":
+        return -avg if math.isfinite(avg) else -255.0
+    if rule == "evidence":
+        water = 1.0 - min(1.0, (avg if math.isfinite(avg) else avg_ref) / (2 * avg_ref))
+        water = max(water, ev.get("void_fraction", 0.0))
+        dt = ev.get("delta_t_c", float("nan"))
+        dt = 0.0 if not math.isfinite(dt) else (-dt if polarity == "cold" else dt)
+        thermal = max(0.0, min(1.5, dt / delta_t_ref_c))
+        return float(water * (0.25 + thermal))
+    raise ValueError(f"unknown ranking rule {rule!r} (allowed: paper, evidence)")
+
+
+def urgency(rank_score: float, ev: dict, rule: str, avg_cut: float) -> str:
+    """high / medium / low for map colours: 'high' is the paper's Avg < cut water criterion."""
+    avg = ev["avg_intensity"]
+    wet = math.isfinite(avg) and avg < avg_cut
+    if rule == "paper":
+        return "high" if wet else ("medium" if math.isfinite(avg) and avg < 2 * avg_cut else "low")
+    if wet and rank_score >= 0.5:
+        return "high"
+    if wet or rank_score >= 0.3:
+        return "medium"
+    return "low"

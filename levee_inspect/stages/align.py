@@ -1,0 +1,96 @@
+"""align (frame): bring the RGB and the LiDAR intensity image into the thermal frame's pixel
+grid (paper 3.3.2), after the time-offset compensation of eq. 4.
+
+Outputs per frame: rgb.jpg (the RGB crop), lidar.npz with `intensity8` (0..255 float32, NaN
+outside LiDAR coverage) and `void` (true voids: water), for the paper's "ortho" point-cloud
+image (rasters seen through the RGB camera at the pixels the thermal frame maps to, i.e.
+cropped like the RGB) and, as `direct_*`, the LiDAR rasters projected straight through the
+thermal pose; align.json with the GSD, the shift and the homography used."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from levee_inspect.config import StageConfig
+from levee_inspect.pipeline import FrameStage
+from levee_inspect.stages.common import flight_info, frame_rows, write_json
+
+
+class AlignConfig(StageConfig):
+    time_offset: Literal["pos", "eq4", "none"] = Field("pos", description="eq. 4 of the paper, POS velocity, or off")
+    lidar_view: Literal["ortho", "direct"] = Field("ortho", description="which LiDAR image rank uses")
+    direct_too: bool = Field(True, description="also render the direct projection (for comparison)")
+    rgb_jpeg_quality: int = Field(90, ge=50, le=100)
+
+
+class Align(FrameStage):
+    name = "align"
+    version = "1"
+    level = "frame"
+    Config = AlignConfig
+    inputs = ("frames", "extrinsics", "lidar")
+    frames_from = "frames"
+    code_modules = ("levee_inspect.geometry.alignment", "levee_inspect.geometry.georef", "levee_inspect.io.rgb")
+
+    def run_frame(self, frame_id: str, inputs, out_dir: Path) -> dict:
+        from levee_inspect.geometry.alignment import (
+            frame_homography,
+            ground_points,
+            sample_raster_through_pixels,
+            scale_h,
+            time_offset_shift_px,
+        )
+        from levee_inspect.geometry.camera import CameraModel
+        from levee_inspect.geometry.pose import CameraPose
+        from levee_inspect.imaging.calibration import rgb_for_matching
+        from levee_inspect.stages.extrinsics import load_extrinsics, np_h
+        from levee_inspect.stages.lidar import load_rasters
+
+        row = frame_rows(inputs["frames"])[frame_id]
+        info = flight_info(inputs["frames"])
+        ext = load_extrinsics(inputs["extrinsics"])
+        rasters = load_rasters(inputs["lidar"])
+        cam_t = CameraModel.from_dict(info["thermal_cam"])
+        cam_r = CameraModel.from_dict(info["rgb_cam"])
+        pose_t = CameraPose(np.asarray(row["center_w"]), np.asarray(row["R_wc"]))
+        pose_r = CameraPose(np.asarray(row["rgb_center_w"]), np.asarray(row["rgb_R_wc"]))
+        dsm = rasters["dsm_m"]
+        # height above ground and GSD (eq. 1) from the DSM under the principal point
+        g = ground_points(cam_t, pose_t, np.array([[cam_t.cx, cam_t.cy]]), dsm)[0]
+        agl = float(pose_t.center_w[2] - g[2]) if np.isfinite(g).all() else float(row["center_w"][2])
+        gsd = cam_t.gsd_m(agl)
+        shift = time_offset_shift_px(self.config.time_offset, row["delta_t_s"], ext["delta_t_std_s"],
+                                     row["speed_mps"], row["yaw_deg"], row["velocity_w"], row["R_wc"], gsd)
+        H_i = frame_homography(np_h(ext), shift)  # thermal px -> full-res RGB px
+        bgr, red, _f = rgb_for_matching(row, info)
+        M = scale_h(1.0 / red) @ H_i
+        crop = cv2.warpPerspective(bgr, M, (cam_t.width, cam_t.height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                   borderMode=cv2.BORDER_CONSTANT)
+        cv2.imwrite(str(out_dir / "rgb.jpg"), crop, [cv2.IMWRITE_JPEG_QUALITY, self.config.rgb_jpeg_quality])
+        vv, uu = np.mgrid[0:cam_t.height, 0:cam_t.width]
+        uv_t = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64)
+        q = np.c_[uv_t, np.ones(len(uv_t))] @ H_i.T
+        uv_r = q[:, :2] / q[:, 2:3]
+        want = {"intensity": rasters["intensity"], "void": rasters["void"]}
+        shp = (cam_t.height, cam_t.width)
+        ortho, _ = sample_raster_through_pixels(cam_r, pose_r, uv_r, want, dsm)
+        out = {"ortho_intensity8": (ortho["intensity"] * 255.0).reshape(shp).astype(np.float32),
+               "ortho_void": (ortho["void"] > 0.5).reshape(shp)}
+        if self.config.direct_too or self.config.lidar_view == "direct":
+            direct, _ = sample_raster_through_pixels(cam_t, pose_t, uv_t, want, dsm)
+            out["direct_intensity8"] = (direct["intensity"] * 255.0).reshape(shp).astype(np.float32)
+            out["direct_void"] = (direct["void"] > 0.5).reshape(shp)
+        v = self.config.lidar_view
+        out["intensity8"] = out[f"{v}_intensity8"]
+        out["void"] = out[f"{v}_void"]
+        np.savez_compressed(out_dir / "lidar.npz", **out)
+        meta = {"gsd_m": gsd, "agl_m": agl, "shift_px": [float(shift[0]), float(shift[1])],
+                "H_i": H_i.tolist(), "rgb_reduce": red, "void_fraction": float(out["void"].mean()),
+                "lidar_coverage": float(np.isfinite(out["intensity8"]).mean())}
+        write_json(out_dir / "align.json", meta)
+        return meta

@@ -1,0 +1,72 @@
+"""enhance (frame): radiometric frame -> deg C -> contrast stretch to 0-255 (paper eq. 3)
+-> inversion 255 - I so cold is bright (paper 3.3.1); options in imaging/enhance.py."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import Field, model_validator
+
+from levee_inspect.config import StageConfig
+from levee_inspect.errors import FrameSkip
+from levee_inspect.pipeline import FrameStage
+from levee_inspect.stages.common import frame_rows
+
+
+class EnhanceConfig(StageConfig):
+    method: Literal["minmax", "percentile", "flight", "clahe"] = "percentile"
+    polarity: Literal["cold", "warm"] = "cold"
+    low_pct: float = Field(0.5, ge=0, lt=50)
+    high_pct: float = Field(99.5, gt=50, le=100)
+    flight_range_c: tuple[float, float] | None = None
+    clahe_clip: float = Field(2.0, gt=0)
+    tiff_scale: float = Field(0.04, gt=0, description="FLIR TIFF: T_C = counts * scale + offset")
+    tiff_offset_c: float = -273.15
+    emissivity: float | None = Field(None, gt=0, le=1, description="override the R-JPEG's emissivity")
+    reflected_temp_c: float | None = None
+    allow_non_radiometric: bool = True
+
+    @model_validator(mode="after")
+    def _flight_range(self):
+        if self.method == "flight" and self.flight_range_c is None:
+            raise ValueError("method 'flight' needs flight_range_c: [lo_c, hi_c]")
+        return self
+
+
+class Enhance(FrameStage):
+    name = "enhance"
+    version = "1"
+    level = "frame"
+    Config = EnhanceConfig
+    inputs = ("frames",)
+    frames_from = "frames"
+    code_modules = ("levee_inspect.imaging.enhance", "levee_inspect.io.thermal")
+
+    def run_frame(self, frame_id: str, inputs, out_dir: Path) -> dict:
+        from levee_inspect.imaging.enhance import enhance
+        from levee_inspect.io.thermal import read_thermal
+
+        row = frame_rows(inputs["frames"])[frame_id]
+        c = self.config
+        fr = read_thermal(row["thermal_path"], tiff_scale=c.tiff_scale, tiff_offset_c=c.tiff_offset_c,
+                          emissivity=c.emissivity, reflected_temp_c=c.reflected_temp_c)
+        if not fr.meta.get("radiometric", True) and not c.allow_non_radiometric:
+            raise FrameSkip("8-bit non-radiometric frame: temperatures unknown", path=row["thermal_path"])
+        temp_c = np.asarray(fr.temp_c, dtype=np.float32)
+        img = enhance(temp_c, method=c.method, polarity=c.polarity, low_pct=c.low_pct, high_pct=c.high_pct,
+                      flight_range_c=c.flight_range_c, clahe_clip=c.clahe_clip)
+        np.save(out_dir / "temp_c.npy", temp_c)
+        cv2.imwrite(str(out_dir / "enhanced.png"), img)
+        fin = temp_c[np.isfinite(temp_c)]
+        return {
+            "kind": fr.meta.get("kind"),
+            "radiometric": bool(fr.meta.get("radiometric", True)),
+            "warnings": list(fr.meta.get("warnings", [])),
+            "t_min_c": float(fin.min()) if fin.size else None,
+            "t_median_c": float(np.median(fin)) if fin.size else None,
+            "t_max_c": float(fin.max()) if fin.size else None,
+            "shape": list(temp_c.shape),
+        }

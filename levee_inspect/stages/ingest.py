@@ -1,0 +1,86 @@
+"""ingest (flight): index the flight folder, pair thermal and RGB frames by trigger time,
+interpolate the POS at each trigger, record delta_t_i = t_TIR - t_RGB (paper 3.3.2), and
+list every file not used with its reason."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from pydantic import Field
+
+from levee_inspect.config import StageConfig, canonical_json
+from levee_inspect.errors import InputError
+from levee_inspect.pipeline import FlightStage
+from levee_inspect.stages.common import write_json
+
+
+class IngestConfig(StageConfig):
+    max_pair_dt_s: float = Field(1.0, gt=0, description="largest |t_TIR - t_RGB| for a pair")
+    pos_gap_factor: float = Field(5.0, gt=1, description="a POS interval > factor x median dt is a gap")
+
+
+class Ingest(FlightStage):
+    name = "ingest"
+    version = "1"
+    Config = IngestConfig
+    inputs = ("flight",)
+    code_modules = ("levee_inspect.io.flight", "levee_inspect.io.frames", "levee_inspect.io.pos",
+                    "levee_inspect.io.events", "levee_inspect.io.thermal", "levee_inspect.io.rgb")
+
+    def run(self, inputs, out_dir: Path, ctx):
+        from levee_inspect.io.events import read_triggers
+        from levee_inspect.io.flight import load_flight
+        from levee_inspect.io.frames import build_frame_table, pairing_summary
+        from levee_inspect.io.pos import Trajectory
+
+        flight = load_flight(inputs["flight"])
+        if not flight.thermal_files:
+            raise InputError("no thermal frame in the flight", path=flight.root / "thermal",
+                             hint="expected FLIR R-JPEG (*.jpg) or radiometric TIFF (*.tif)")
+        if flight.pos_path is None or not Path(flight.pos_path).is_file():
+            raise InputError("no POS trajectory", path=flight.root / "pos" / "trajectory.csv")
+        if flight.triggers_path is None or not Path(flight.triggers_path).is_file():
+            raise InputError("no trigger log", path=flight.root / "events" / "triggers.csv")
+        traj = Trajectory.from_csv(flight.pos_path, flight.crs, gap_factor=self.config.pos_gap_factor)
+        triggers = read_triggers(flight.triggers_path)
+        rows, skipped = build_frame_table(flight, traj, triggers, max_pair_dt_s=self.config.max_pair_dt_s)
+        if not rows:
+            reasons = "; ".join(sorted({s["reason"] for s in skipped}))[:300]
+            raise InputError(f"no usable thermal frame ({len(skipped)} file(s) skipped: {reasons})",
+                             path=flight.root, hint="see the reasons; fix the POS/trigger files or the frames")
+        hash_file = ctx.get("hash_file")
+        digests = {}
+        for r in rows:
+            h = hashlib.sha256(canonical_json(r).encode())
+            for k in ("thermal_path", "rgb_path"):
+                h.update((hash_file(Path(r[k])) if hash_file else str(Path(r[k]).stat().st_mtime_ns)).encode())
+            digests[r["stem"]] = h.hexdigest()
+            r["file_digest"] = digests[r["stem"]]
+        write_json(out_dir / "frames.json", rows)
+        info = {
+            "root": str(flight.root.resolve()),
+            "crs": flight.crs.to_string(),
+            "crs_wkt": flight.crs.to_wkt(),
+            "thermal_cam": flight.thermal_cam.to_dict(),
+            "rgb_cam": flight.rgb_cam.to_dict(),
+            "thermal_mount": {"lever_arm_m": list(flight.thermal_mount.lever_arm_m),
+                              "boresight_deg": list(flight.thermal_mount.boresight_deg)},
+            "rgb_mount": {"lever_arm_m": list(flight.rgb_mount.lever_arm_m),
+                          "boresight_deg": list(flight.rgb_mount.boresight_deg)},
+            "rig_extrinsics": flight.rig.get("extrinsics") or {},
+            "lidar_files": [str(p) for p in flight.lidar_files],
+            "thermal_format": flight.thermal_format,
+            "trajectory_xy": traj.xyz_w[:: max(1, len(traj.xyz_w) // 400), :2].tolist(),
+            "pos_gaps": traj.gaps,
+        }
+        write_json(out_dir / "flight.json", info)
+        n_th = len(flight.thermal_files)
+        summary = pairing_summary(flight, rows, skipped)
+        return {
+            "frames": [r["stem"] for r in rows],
+            "frame_digests": digests,
+            "skipped": skipped,
+            "summary": f"{len(rows)} of {n_th} thermal frames paired",
+            "run_json": {"ingest": summary},
+        }

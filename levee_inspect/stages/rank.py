@@ -1,0 +1,89 @@
+"""rank (flight): per region, Avg = mean LiDAR intensity inside the dilated mask with voids
+as zero (paper 3.4), the void fraction, area in m2, the temperature contrast to a ring
+around the region and its mean temperature; sorted by the configured rule (paper:
+ascending Avg), with optional cuts."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from levee_inspect.config import StageConfig
+from levee_inspect.pipeline import FlightStage
+from levee_inspect.stages.common import read_json, write_json
+
+
+class RankConfig(StageConfig):
+    rule: Literal["paper", "evidence"] = Field("evidence", description="paper: ascending Avg; evidence: water x cold")
+    polarity: Literal["cold", "warm"] = Field("cold", description="hazard water colder (summer) or warmer (winter)")
+    avg_cut: float | None = Field(None, ge=0, le=255, description="keep regions with Avg below this (paper: 10)")
+    min_score: float | None = Field(0.15, description="evidence rule: keep regions scoring at least this")
+    min_area_m2: float = Field(0.01, ge=0)
+    urgency_avg: float = Field(10.0, ge=0, le=255, description="Avg below this is 'wet' (paper's 10)")
+    ring_inner_px: int = Field(3, ge=0)
+    ring_width_px: int = Field(6, ge=1)
+    delta_t_ref_c: float = Field(3.0, gt=0, description="contrast that counts as fully cold (evidence rule)")
+    min_coverage: float = Field(0.3, ge=0, le=1, description="regions with less LiDAR coverage are kept unranked-low")
+
+
+class Rank(FlightStage):
+    name = "rank"
+    version = "1"
+    Config = RankConfig
+    inputs = ("frames", "enhanced", "dilated", "aligned")
+    code_modules = ("levee_inspect.imaging.ranking", "levee_inspect.imaging.dilation")
+
+    def run(self, inputs, out_dir: Path, ctx):
+        from levee_inspect.imaging.dilation import unpack
+        from levee_inspect.imaging.ranking import measure_region, score, urgency
+
+        c = self.config
+        dil, enh, ali = inputs["dilated"], inputs["enhanced"], inputs["aligned"]
+        regions, n_frames_det, n_det_raw = [], 0, 0
+        for fid in dil.order:
+            if fid not in dil.frames or dil.meta[fid].get("n_regions", 0) == 0:
+                continue
+            if fid not in enh.frames or fid not in ali.frames:
+                continue
+            d = np.load(Path(dil.frames[fid]) / "regions.npz")
+            raw = unpack({k[4:]: d[k] for k in ("raw_boxes", "raw_dilated", "raw_masks")})
+            grown = unpack({k[4:]: d[k] for k in ("dil_boxes", "dil_dilated", "dil_masks")})
+            temp_c = np.load(Path(enh.frames[fid]) / "temp_c.npy")
+            lid = np.load(Path(ali.frames[fid]) / "lidar.npz")
+            inten, void = lid["intensity8"], lid["void"]
+            gsd = float(read_json(Path(ali.frames[fid]) / "align.json")["gsd_m"])
+            n_frames_det += 1
+            n_det_raw += len(raw)
+            for r0, rg in zip(raw, grown, strict=True):
+                ev = measure_region(rg, r0, inten, void, temp_c, gsd, c.ring_inner_px, c.ring_width_px)
+                ev["frame"] = fid
+                ev["label"] = r0.label
+                ev["gsd_m"] = gsd
+                ev["score"] = score(ev, c.rule, c.polarity, c.delta_t_ref_c)
+                regions.append(ev)
+        kept, dropped = [], {}
+        for ev in regions:
+            why = None
+            if ev["area_m2"] < c.min_area_m2:
+                why = "area"
+            elif ev["lidar_coverage"] < c.min_coverage:
+                why = "no LiDAR coverage"
+            elif c.avg_cut is not None and not (math.isfinite(ev["avg_intensity"]) and ev["avg_intensity"] < c.avg_cut):
+                why = "avg_cut"
+            elif c.rule == "evidence" and c.min_score is not None and ev["score"] < c.min_score:
+                why = "min_score"
+            if why:
+                dropped[why] = dropped.get(why, 0) + 1
+                continue
+            ev["urgency"] = urgency(ev["score"], ev, c.rule, c.urgency_avg)
+            kept.append(ev)
+        kept.sort(key=lambda e: (-e["score"], e["frame"], e["label"]))
+        write_json(out_dir / "regions.json", kept)
+        write_json(out_dir / "all_regions.json", regions)
+        return {"summary": f"{len(kept)} of {len(regions)} regions kept ({dropped or 'none dropped'})",
+                "run_json": {"rank": {"regions": len(regions), "kept": len(kept), "dropped": dropped,
+                                      "frames_with_detections": n_frames_det, "detections": n_det_raw}}}
