@@ -1,0 +1,24 @@
+# Recipe of the shipped levee_inspect/models/weights/superpoint_xmodal.pt
+# (`levee-inspect train-superpoint --out runs/sp -c configs/train/superpoint_xmodal.yaml`, or `make train-superpoint`).
+# Data: the `train` pairs of ../shared/datasets/registration_split.tsv (the loader refuses `eval` pairs),
+# single-modality thermal frames (HIT-UAV nadir, M2ED facade) with a random intensity remap as the second view,
+# and simulated aligned pairs from `levee-inspect synth-dataset` when synth_dir is set.
+widths: [16, 32, 64, 64, 128]
+desc_dim: 128
+crop_px: 160
+batch_size: 8
+minutes: 35
+lr: 0.001
+weight_decay: 0.0001
+warmup_steps: 50
+temperature: 0.07
+neg_radius_px: 8.0
+det_weight: 1.0
+desc_weight: 1.0
+mono_prob: 0.25
+synth_dir: null
+seed: 0
+threads: 2
+bf16: true
+save_every_steps: 100
+log_every_steps: 20
