@@ -9,7 +9,8 @@ Public API:
 Definitions (docs/outputs.md repeats them):
 - Matching: an area's point (lon_deg, lat_deg -> the projected CRS) matches a truth object when it lies
   inside the object's polygon buffered by buffer_m metres (distance <= buffer_m). If several objects
-  qualify, the nearest wins (distance to the polygon, 0 inside; then distance to its centroid).
+  qualify, the nearest wins (distance to the polygon, 0 inside); on a tie (inside both) a hazard beats a
+  decoy, then the nearer centroid wins.
 - recall = truth HAZARDS (is_hazard true) matched by at least one area / truth hazards.
 - precision = areas matched to a hazard / all areas: what a field crew sent to each area would confirm
   (the paper's 14 of 21). Several areas on one hazard all count as correct here; `duplicates` counts the
@@ -134,7 +135,8 @@ def evaluate_run(areas, truth_geojson_path: str | os.PathLike, buffer_m: float =
         for j, o in enumerate(objs):
             d = o["geom_w"].distance(pt)
             if d <= buffer_m + 1e-9:
-                key = (d, o["centroid_w"].distance(pt), 0 if o["is_hazard"] else 1)
+                # Inside both a hazard and a decoy (a seep under a tree): the crew finds the hazard.
+                key = (d, 0 if o["is_hazard"] else 1, o["centroid_w"].distance(pt))
                 if best is None or key < best[0]:
                     best = (key, j)
         if best is None:

@@ -99,6 +99,10 @@ def test_nearest_object_wins_and_empty_cases(tmp_path):
                                                  ("d", "puddle", False, (2.5, 0, 4.5, 2))])
     r = evaluate_run([_area(1, 2.3, 1.0)], truth)  # 0.3 m from the hazard, 0.2 m from the decoy
     assert r["matched_decoys"] == {"puddle": 1} and r["recall"] == 0.0
+    overlap = write_truth(tmp_path / "o.geojson", [("d", "tree", False, (0, 0, 6, 6)),
+                                                    ("h", "seepage", True, (4, 4, 8, 8))])
+    r = evaluate_run([_area(1, 4.5, 4.5)], overlap)  # inside both; nearer the tree's centroid
+    assert r["recall"] == 1.0 and r["matched_decoys"] == {}
     none = evaluate_run([], truth)
     assert none["precision"] is None and none["recall"] == 0.0 and none["f1"] is None
     with pytest.raises(InputError, match="truth file not found"):
@@ -199,3 +203,23 @@ def test_funnel(tmp_path):
         funnel({"funnel": dict(f, detections=-1)})
     with pytest.raises(InputError, match="not found"):
         funnel(tmp_path / "nope.json")
+
+
+SAMPLE_TRUTH = __import__("pathlib").Path(__file__).resolve().parents[3] / "sample_data" / "truth"
+
+
+@pytest.mark.skipif(not (SAMPLE_TRUTH / "hazards.geojson").is_file(), reason="sample_data/truth not generated")
+def test_reads_the_simulators_truth():
+    from shapely.geometry import shape
+
+    feats = json.loads((SAMPLE_TRUTH / "hazards.geojson").read_text())["features"]
+    hz = [f for f in feats if f["properties"]["is_hazard"]]
+    areas = []
+    for i, f in enumerate(hz):
+        c = shape(f["geometry"]).representative_point()
+        areas.append(HazardArea(rank=i + 1, area_id=str(f["properties"]["id"]), lon_deg=c.x, lat_deg=c.y))
+    r = evaluate_run(areas, SAMPLE_TRUTH / "hazards.geojson", crs=CRS)
+    assert r["n_truth_hazards"] == len(hz) > 0 and r["n_truth_decoys"] == len(feats) - len(hz)
+    assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["duplicates"] == 0
+    m = mask_metrics(SAMPLE_TRUTH / "masks", SAMPLE_TRUTH / "masks")
+    assert m["n_images"] > 0 and m["pd"] in (1.0, None) and m["fa_e6"] == 0.0
