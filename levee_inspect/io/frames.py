@@ -2,7 +2,8 @@
 
 Public API
 ----------
-build_frame_table(flight, trajectory, triggers, max_pair_dt_s=1.0, check_files=True, dsm=None)
+build_frame_table(flight, trajectory, triggers, max_pair_dt_s=1.0, check_files=True, dsm=None,
+                  rgb_time_source="trigger", exif_offset_s=0.0)
     -> (rows: list[dict], skipped: list[dict])
 pairing_summary(flight, rows, skipped) -> dict   counts for `levee-inspect info FLIGHT`
 
@@ -20,6 +21,11 @@ at its trigger time (inside the trajectory, not in a gap) and an RGB partner. Th
 usable RGB frame nearest in trigger time, within max_pair_dt_s. Frames in = rows + skipped: every
 thermal file on disk, every trigger naming a missing file, and every RGB file left without a
 thermal frame appear exactly once in `skipped` with the reason (never a silent drop).
+
+RGB times: rgb_time_source="trigger" (default) takes them from the trigger log; "exif" takes
+EXIF DateTimeOriginal + SubSecTimeOriginal (POSIX seconds) + exif_offset_s (the clock offset from
+EXIF time to the POS/trigger time system) for every RGB file, with or without a trigger; an RGB
+file without EXIF time is then skipped with that reason.
 """
 
 from __future__ import annotations
@@ -45,10 +51,30 @@ def build_frame_table(
     alt_agl_m. Returns (rows sorted by t_tir_s, skipped)."""
     from levee_inspect.io.thermal import detect_thermal_kind
 
+    from levee_inspect.io.events import Trigger
+
+    if rgb_time_source not in ("trigger", "exif"):
+        raise ValueError(f"rgb_time_source must be 'trigger' or 'exif', got {rgb_time_source!r}")
     skipped: list[dict] = []
     by_cam: dict[str, dict[str, object]] = {"thermal": {}, "rgb": {}}
     for trig in triggers:
+        if trig.camera == "rgb" and rgb_time_source == "exif":
+            continue
         by_cam[trig.camera][trig.file] = trig
+    if rgb_time_source == "exif":
+        from levee_inspect.io.rgb import read_rgb_time
+
+        for p in flight.rgb_files:
+            try:
+                t = read_rgb_time(p)
+            except FrameSkip as exc:
+                skipped.append({"file": str(p), "camera": "rgb", "reason": _reason(exc)})
+                continue
+            if t is None:
+                skipped.append({"file": str(p), "camera": "rgb",
+                                "reason": "RGB without EXIF time (DateTimeOriginal missing)"})
+                continue
+            by_cam["rgb"][p.name] = Trigger("rgb", p.name, t + float(exif_offset_s), 0)
     folders = {"thermal": flight.root / "thermal", "rgb": flight.root / "rgb"}
     on_disk = {
         "thermal": {p.name: p for p in flight.thermal_files},
@@ -66,7 +92,7 @@ def build_frame_table(
                     }
                 )
         for name, p in on_disk[cam].items():
-            if name not in by_cam[cam]:
+            if name not in by_cam[cam] and not (cam == "rgb" and rgb_time_source == "exif"):
                 skipped.append({"file": str(p), "camera": cam, "reason": "no trigger in events/triggers.csv"})
 
     # Usable RGB candidates: triggered, on disk, readable, with a pose.

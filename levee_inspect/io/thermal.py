@@ -199,7 +199,7 @@ def read_thermal(
     if kind == "tiff":
         return _read_tiff(path, data, tiff_scale, tiff_offset_c)
     if kind == "flir_rjpeg":
-        return _read_flir(path, data, ex, emissivity, reflected_temp_c)
+        return _read_flir(path, data, segments, ex, emissivity, reflected_temp_c)
     if kind == "dji_rjpeg":
         return _read_dji(path, ex, emissivity, reflected_temp_c)
     return _read_jpeg_8bit(path, data, ex)
@@ -262,11 +262,22 @@ def _read_tiff(path: Path, data: bytes, scale: float, offset_c: float) -> Therma
     return ThermalFrame(temp_c, meta)
 
 
-def _read_flir(path: Path, data: bytes, ex: dict, emissivity, reflected_temp_c) -> ThermalFrame:
+def _fff_big_endian(segments) -> bool:
+    """True when the FFF header (first FLIR APP1 chunk) is big-endian, the layout flyr indexes."""
+    for m, p in segments:
+        if m == 0xE1 and p.startswith(b"FLIR\x00") and len(p) >= 8 + 32 and p[6] == 0:
+            return struct.unpack(">I", p[8 + 20 : 8 + 24])[0] in (100, 101)
+    return True
+
+
+def _read_flir(path: Path, data: bytes, segments, ex: dict, emissivity, reflected_temp_c) -> ThermalFrame:
     import flyr
 
     warnings: list[str] = []
     try:
+        if not _fff_big_endian(segments):
+            # flyr reads a little-endian directory as thousands of garbage records (slow, then fails)
+            raise ValueError("little-endian FFF container")
         thermogram = flyr.unpack(io.BytesIO(data))
     except KeyError as exc:
         thermogram = _flir_fallback(path, data, f"flyr: missing record {exc}")
@@ -419,12 +430,12 @@ def _read_jpeg_8bit(path: Path, data: bytes, ex: dict) -> ThermalFrame:
     import cv2
 
     buf = np.frombuffer(data, dtype=np.uint8)
-    img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
-    if img is None:
-        raise FrameSkip("corrupt JPEG (cannot be decoded)", path=path)
     # OpenCV decodes truncated JPEGs silently with grey padding; the EOI marker tells.
     if data.rstrip(b"\x00")[-2:] != b"\xff\xd9":
         raise FrameSkip("truncated JPEG (no end-of-image marker)", path=path)
+    img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE | cv2.IMREAD_IGNORE_ORIENTATION)
+    if img is None:
+        raise FrameSkip("corrupt JPEG (cannot be decoded)", path=path)
     model = " ".join(x for x in (ex.get("make"), ex.get("model")) if x) or None
     meta = _base_meta("jpeg_8bit", img.shape[0], img.shape[1], model, _exif_time_iso(ex), False)
     meta["warnings"] = ["8-bit non-radiometric JPEG: temperatures unknown, values are the 8-bit grey levels"]
