@@ -13,7 +13,8 @@ in a file name cannot make the page reach out. Every string from files is HTML-e
 
 overview keys (all optional):
     title (str), flight (str), crs (EPSG string of the world coordinates), created_utc (str),
-    raster: (H, W) float array, LiDAR intensity (8-bit scale) or DSM (m); NaN = no data
+    raster: (H, W) float array, LiDAR intensity (8-bit scale) or DSM (m); NaN = no data; or a
+        levee_inspect.geometry.rasters.Raster (its x0 / y0 / cell_m replace raster_geotransform)
     raster_kind: "intensity" | "dsm"
     raster_geotransform: (x0, dx, 0, y0, 0, dy) GDAL order, metres: x = x0 + col*dx, y = y0 + row*dy
         (corner of the top-left cell; dy < 0 for a north-up raster)
@@ -142,6 +143,10 @@ def render_overview_png(areas, overview: dict) -> bytes:
 
     raster = overview.get("raster")
     gt = overview.get("raster_geotransform")
+    if raster is not None and hasattr(raster, "values") and hasattr(raster, "cell_m"):
+        # a levee_inspect.geometry.rasters.Raster (x0, y0 = corner of the top-left cell, north-up)
+        gt = (raster.x0, raster.cell_m, 0.0, raster.y0, 0.0, -raster.cell_m)
+        raster = raster.values
     xs: list[float] = [p[0] for p in pts_xy]
     ys: list[float] = [p[1] for p in pts_xy]
     if path_xy is not None:
@@ -192,25 +197,28 @@ def render_overview_png(areas, overview: dict) -> bytes:
 
     if path_xy is not None and len(path_xy) >= 2:
         p = np.round(to_px(path_xy[:, 0], path_xy[:, 1])).astype(np.int32)
+        cv2.polylines(canvas, [p], False, (0, 0, 0), 4, cv2.LINE_AA)  # dark under-stroke: visible on any backdrop
         cv2.polylines(canvas, [p], False, (255, 255, 0), 2, cv2.LINE_AA)
         cv2.circle(canvas, tuple(int(v) for v in p[0]), 6, (255, 255, 0), -1, cv2.LINE_AA)
     for a, (x, y), ring in zip(areas, pts_xy, outlines, strict=True):
         col = URGENCY_COLOURS_BGR[a.urgency]
         if ring is not None:
-            cv2.polylines(canvas, [np.round(to_px(ring[:, 0], ring[:, 1])).astype(np.int32)], True, col, 2, cv2.LINE_AA)
+            poly = np.round(to_px(ring[:, 0], ring[:, 1])).astype(np.int32)
+            cv2.polylines(canvas, [poly], True, (0, 0, 0), 4, cv2.LINE_AA)
+            cv2.polylines(canvas, [poly], True, col, 2, cv2.LINE_AA)
         c = tuple(int(v) for v in np.round(to_px(x, y)))
         cv2.circle(canvas, c, 7, (0, 0, 0), -1, cv2.LINE_AA)
         cv2.circle(canvas, c, 5, col, -1, cv2.LINE_AA)
-        _put_label(canvas, str(a.rank), (c[0] + 8, c[1] - 6))
+        _put_label(canvas, str(a.rank), (c[0] + 8, c[1] - 6), 0.6)
 
     # Scale bar and north arrow: the plot is north-up in the projected CRS.
     bar_m = _scale_bar_m(W * px_m)
     bar_px = int(round(bar_m / px_m))
     cv2.rectangle(canvas, (15, H - 25), (15 + bar_px, H - 17), (0, 0, 0), -1)
     cv2.rectangle(canvas, (17, H - 23), (13 + bar_px, H - 19), (255, 255, 255), -1)
-    _put_label(canvas, f"{bar_m:g} m", (15, H - 32))
+    _put_label(canvas, f"{bar_m:g} m", (15, H - 33), 0.6)
     cv2.arrowedLine(canvas, (W - 25, 60), (W - 25, 20), (0, 0, 0), 3, cv2.LINE_AA, tipLength=0.35)
-    _put_label(canvas, "N", (W - 31, 78))
+    _put_label(canvas, "N", (W - 33, 82), 0.7)
     ok, buf = cv2.imencode(".png", canvas)
     if not ok:
         raise RuntimeError("cv2.imencode failed on the overview")

@@ -156,3 +156,12 @@ def test_report_loads_in_headless_chromium_without_requests(tmp_path):
     canary.write_text('<!DOCTYPE html><html><body><img src="http://127.0.0.1:9/canary.png"></body></html>')
     _dom, requests = _page_requests(browser, canary, tmp_path, "canary")
     assert "http://127.0.0.1:9/canary.png" in requests
+
+
+def test_overview_accepts_a_geometry_raster():
+    from levee_inspect.geometry.rasters import Raster
+
+    ov = _overview()
+    as_obj = dict(ov, raster=Raster(ov["raster"], X0, Y0, 0.5, CRS))
+    del as_obj["raster_geotransform"]
+    assert render_overview_png(_areas(), as_obj) == render_overview_png(_areas(), ov)
