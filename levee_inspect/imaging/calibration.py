@@ -95,6 +95,19 @@ def choose_pairs(rows: list[dict], n_pairs: int, candidates: int, dt_tol_s: floa
     return chosen, cand
 
 
+def _g_ratio(info: dict) -> float:
+    """RGB GSD / thermal GSD (RGB px per thermal px is its inverse)."""
+    return (info["rgb_cam"]["pixel_um"] / info["rgb_cam"]["focal_mm"]) / (
+        info["thermal_cam"]["pixel_um"] / info["thermal_cam"]["focal_mm"])
+
+
+def _corner_dev_px(H_a: np.ndarray, H_b: np.ndarray, info: dict) -> float:
+    """Mean distance of the four thermal corners mapped by H_a and H_b, in thermal px."""
+    w, h = int(info["thermal_cam"]["width"]), int(info["thermal_cam"]["height"])
+    c = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], dtype=np.float64)
+    return float(np.linalg.norm(apply_h(H_a, c) - apply_h(H_b, c), axis=1).mean() * _g_ratio(info))
+
+
 def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, cfg) -> dict:
     """Pool the inliers of cfg.n_pairs matched pairs into one thermal->full-res-RGB transform.
     Returns a JSON-able dict (H_thermal_to_rgb, delta_t_std_s, pairs, residuals, fallbacks)."""
@@ -118,6 +131,15 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         rec = {"frame": row["stem"], "delta_t_s": row["delta_t_s"], "method": rep["method_used"], "ok": bool(rep["ok"]),
                "n_matches": int(rep["n_matches"]), "n_inliers": int(rep["n_inliers"]), "steps": rep["fallbacks"]}
         pairs.append(rec)
+        if rep["ok"] and rep["H"] is not None:
+            # physical plausibility: a rigid mount cannot be far from its nominal geometry
+            H_full = np.linalg.inv(S) @ np.asarray(rep["H"], dtype=np.float64)
+            dev = _corner_dev_px(H_full, prior_full, info)
+            rec["prior_dev_px"] = dev
+            if dev > cfg.max_prior_dev_px:
+                rec["ok"] = False
+                rec["rejected"] = f"{dev:.1f} thermal px from the rig's nominal mounting (> {cfg.max_prior_dev_px:g})"
+                continue
         if rep["ok"] and rep.get("inliers_t"):
             S_inv = np.linalg.inv(S)
             pts_r_full = apply_h(S_inv, np.asarray(rep["inliers_r"]))
@@ -135,10 +157,20 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         H = pooled_least_squares(sets, model=cfg.model)
         pts_t = np.concatenate([s[0] for s in sets])
         pts_r = np.concatenate([s[1] for s in sets])
+        g_ratio = _g_ratio(info)  # residuals in thermal px: RGB px x RGB GSD / thermal GSD
+        if len(sets) > 2:
+            # consensus: a pair whose inliers disagree with the pooled fit is dropped, then refit
+            per = [float(np.median(np.linalg.norm(apply_h(H, s[0]) - s[1], axis=1))) for s in sets]
+            med = float(np.median(per))
+            keep = [k for k, v in enumerate(per) if v <= max(3.0 * med, cfg.thresh_px / g_ratio)]
+            if len(keep) < len(sets):
+                fallbacks.append({"step": "consensus", "ok": True,
+                                  "reasons": [f"dropped {len(sets) - len(keep)} pair(s) disagreeing with the others"]})
+                sets = [sets[k] for k in keep]
+                H = pooled_least_squares(sets, model=cfg.model)
+                pts_t = np.concatenate([s[0] for s in sets])
+                pts_r = np.concatenate([s[1] for s in sets])
         res = np.linalg.norm(apply_h(H, pts_t) - pts_r, axis=1)
-        # residuals in thermal px: the RGB-px error over the RGB/thermal GSD ratio
-        g_ratio = (info["rgb_cam"]["pixel_um"] / info["rgb_cam"]["focal_mm"]) / (
-            info["thermal_cam"]["pixel_um"] / info["thermal_cam"]["focal_mm"])
         residual = {"median_px": float(np.median(res) * g_ratio), "p95_px": float(np.percentile(res, 95) * g_ratio),
                     "n": int(len(res))}
         ok, reasons = assess_transform(H, pts_t, shape_t, shape_r)

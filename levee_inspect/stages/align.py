@@ -26,6 +26,8 @@ class AlignConfig(StageConfig):
     lidar_view: Literal["ortho", "direct"] = Field("ortho", description="which LiDAR image rank uses")
     direct_too: bool = Field(True, description="also render the direct projection (for comparison)")
     rgb_jpeg_quality: int = Field(90, ge=50, le=100)
+    lidar_step_px: int = Field(2, ge=1, le=8, description="cast LiDAR rays every n-th pixel, then upsample; "
+                                                         "the 10 cm LiDAR cell spans ~4 thermal px at 30 m")
 
 
 class Align(FrameStage):
@@ -72,19 +74,26 @@ class Align(FrameStage):
         crop = cv2.warpPerspective(bgr, M, (cam_t.width, cam_t.height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                                    borderMode=cv2.BORDER_CONSTANT)
         cv2.imwrite(str(out_dir / "rgb.jpg"), crop, [cv2.IMWRITE_JPEG_QUALITY, self.config.rgb_jpeg_quality])
-        vv, uu = np.mgrid[0:cam_t.height, 0:cam_t.width]
-        uv_t = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64)
+        k = self.config.lidar_step_px
+        vv, uu = np.mgrid[0:cam_t.height:k, 0:cam_t.width:k]
+        sub = vv.shape
+        uv_t = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64) + (k - 1) / 2.0
         q = np.c_[uv_t, np.ones(len(uv_t))] @ H_i.T
         uv_r = q[:, :2] / q[:, 2:3]
         want = {"intensity": rasters["intensity"], "void": rasters["void"]}
         shp = (cam_t.height, cam_t.width)
+
+        def up(a):
+            # nearest upsampling keeps NaN (no coverage) and voids crisp
+            return cv2.resize(a.reshape(sub).astype(np.float32), (sub[1] * k, sub[0] * k),
+                              interpolation=cv2.INTER_NEAREST)[: shp[0], : shp[1]]
+
         ortho, _ = sample_raster_through_pixels(cam_r, pose_r, uv_r, want, dsm)
-        out = {"ortho_intensity8": (ortho["intensity"] * 255.0).reshape(shp).astype(np.float32),
-               "ortho_void": (ortho["void"] > 0.5).reshape(shp)}
+        out = {"ortho_intensity8": up(ortho["intensity"] * 255.0), "ortho_void": up(ortho["void"]) > 0.5}
         if self.config.direct_too or self.config.lidar_view == "direct":
             direct, _ = sample_raster_through_pixels(cam_t, pose_t, uv_t, want, dsm)
-            out["direct_intensity8"] = (direct["intensity"] * 255.0).reshape(shp).astype(np.float32)
-            out["direct_void"] = (direct["void"] > 0.5).reshape(shp)
+            out["direct_intensity8"] = up(direct["intensity"] * 255.0)
+            out["direct_void"] = up(direct["void"]) > 0.5
         v = self.config.lidar_view
         out["intensity8"] = out[f"{v}_intensity8"]
         out["void"] = out[f"{v}_void"]

@@ -28,6 +28,8 @@ class ExtrinsicsConfig(StageConfig):
     candidates: int = Field(16, ge=1, description="frames examined for texture when choosing the pairs")
     fallback: tuple[str, ...] = ("sift", "ecc", "prior")
     dt_tolerance_s: float = Field(0.05, ge=0, description="calibration pairs have |dt - median dt| below this")
+    max_prior_dev_px: float = Field(40.0, gt=0, description="reject a pair's transform this far (mean corner "
+                                    "distance, thermal px) from the rig's nominal mounting")
     use_rig_extrinsics: bool = Field(False, description="skip matching, use the rig file's H and delta_t_std")
 
 
