@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import errno
 import os
 import shutil
 import tempfile
@@ -114,7 +115,7 @@ def _exchange(a: Path, b: Path) -> bool:
         return True
     err = ctypes.get_errno()
     # ENOSYS / EINVAL (file system without exchange support): use the fallback; anything else is real.
-    if err in (38, 22, 95):
+    if err in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP):
         return False
     raise OSError(err, os.strerror(err), str(b))
 
@@ -128,6 +129,39 @@ def _fsync_tree(root: Path) -> None:
             with open(p, "rb") as f:
                 os.fsync(f.fileno())
         _fsync_dir(Path(dirpath))
+
+
+def _publish_dir(tmp: Path, target: Path, parent: Path) -> None:
+    """Put the filled `tmp` at `target`; retried because another process may publish the same target."""
+    last: OSError | None = None
+    for _attempt in range(8):
+        try:
+            if target.is_dir() and not target.is_symlink():
+                if _exchange(tmp, target):
+                    # tmp now holds the old content.
+                    _fsync_dir(parent)
+                    shutil.rmtree(tmp, ignore_errors=True)
+                    return
+                old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
+                os.rmdir(old)
+                try:
+                    os.replace(target, old)
+                    os.replace(tmp, target)
+                    _fsync_dir(parent)
+                finally:
+                    shutil.rmtree(old, ignore_errors=True)
+                return
+            os.replace(tmp, target)
+            _fsync_dir(parent)
+            return
+        except OSError as exc:
+            # ENOENT: the target vanished under a concurrent fallback swap; ENOTEMPTY/EEXIST: a concurrent
+            # writer published first. Either way, look again and swap with whatever is there now.
+            if exc.errno not in (errno.ENOENT, errno.ENOTEMPTY, errno.EEXIST):
+                raise
+            last = exc
+    assert last is not None
+    raise last
 
 
 @contextlib.contextmanager
@@ -145,21 +179,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         _fsync_tree(tmp)
         os.chmod(tmp, 0o755)
-        if target.is_dir() and not target.is_symlink():
-            if _exchange(tmp, target):
-                # tmp now holds the old content.
-                _fsync_dir(parent)
-                shutil.rmtree(tmp, ignore_errors=True)
-                return
-            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=parent))
-            os.rmdir(old)
-            os.replace(target, old)
-            os.replace(tmp, target)
-            _fsync_dir(parent)
-            shutil.rmtree(old, ignore_errors=True)
-            return
-        os.replace(tmp, target)
-        _fsync_dir(parent)
+        _publish_dir(tmp, target, parent)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -89,3 +89,33 @@ def test_atomic_dir_new_replace_and_failure(tmp_path):
             raise ValueError("crash")
     assert (out / "hazards.geojson").read_text() == "v2"
     assert _leftovers(tmp_path) == []
+
+
+@pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "fallback"])
+def test_atomic_dir_concurrent_publishers(tmp_path, monkeypatch, exchange):
+    import levee_inspect.io.atomic as atomic_mod
+
+    if not exchange:
+        monkeypatch.setattr(atomic_mod, "_exchange", lambda a, b: False)
+    out = tmp_path / "chips"
+    errors = []
+
+    def publisher(k):
+        try:
+            for i in range(15):
+                with atomic_dir(out) as d:
+                    for j in range(3):
+                        (d / f"w{k}_{j}.png").write_bytes(b"%d-%d" % (k, i))
+        except Exception as exc:  # noqa: BLE001 - collected and asserted below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=publisher, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    names = sorted(p.name for p in out.iterdir())
+    k = names[0][1]
+    assert names == [f"w{k}_0.png", f"w{k}_1.png", f"w{k}_2.png"]  # one publisher's complete set
+    assert _leftovers(tmp_path) == []
