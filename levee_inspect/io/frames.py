@@ -42,16 +42,22 @@ def _reason(exc: FrameSkip) -> str:
 
 
 def build_frame_table(
-    flight, trajectory, triggers, max_pair_dt_s: float = 1.0, check_files: bool = True, dsm=None
+    flight,
+    trajectory,
+    triggers,
+    max_pair_dt_s: float = 1.0,
+    check_files: bool = True,
+    dsm=None,
+    rgb_time_source: str = "trigger",
+    exif_offset_s: float = 0.0,
 ) -> tuple[list[dict], list[dict]]:
     """Pair thermal and RGB frames by trigger time and attach interpolated camera poses.
 
     flight: levee_inspect.io.flight.Flight; trajectory: levee_inspect.io.pos.Trajectory;
     triggers: list of levee_inspect.io.events.Trigger; dsm: optional Raster (heights, metres) for
     alt_agl_m. Returns (rows sorted by t_tir_s, skipped)."""
-    from levee_inspect.io.thermal import detect_thermal_kind
-
     from levee_inspect.io.events import Trigger
+    from levee_inspect.io.thermal import detect_thermal_kind
 
     if rgb_time_source not in ("trigger", "exif"):
         raise ValueError(f"rgb_time_source must be 'trigger' or 'exif', got {rgb_time_source!r}")
@@ -71,8 +77,13 @@ def build_frame_table(
                 skipped.append({"file": str(p), "camera": "rgb", "reason": _reason(exc)})
                 continue
             if t is None:
-                skipped.append({"file": str(p), "camera": "rgb",
-                                "reason": "RGB without EXIF time (DateTimeOriginal missing)"})
+                skipped.append(
+                    {
+                        "file": str(p),
+                        "camera": "rgb",
+                        "reason": "RGB without EXIF time (DateTimeOriginal missing)",
+                    }
+                )
                 continue
             by_cam["rgb"][p.name] = Trigger("rgb", p.name, t + float(exif_offset_s), 0)
     folders = {"thermal": flight.root / "thermal", "rgb": flight.root / "rgb"}
