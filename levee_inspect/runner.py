@@ -507,3 +507,19 @@ def format_summary(record: dict) -> str:
     lines.insert(1, "  ".join("-" * w for w in widths))
     lines.append(f"total {record['seconds']:.2f} s; run {record['run_id']}")
     return "\n".join(lines)
+
+
+def run_flight_task(task: dict) -> dict:
+    """One flight of a batch, run in whatever process it lands in (serial inside the flight:
+    the batch parallelises over flights). Returns a small summary."""
+    from levee_inspect.config import resolve_config
+    from levee_inspect.pipeline import load_pipeline
+
+    pipe = load_pipeline(task["pipeline"])
+    cfg = resolve_config(pipe.config_classes(), task["configs"], task["sets"], pipeline_name=pipe.name)
+    st = RunSettings(cache_dir=Path(task["cache_dir"]), out_dir=Path(task["out_dir"]), executor="serial",
+                     workers=1, device=task.get("device", "cpu"), progress=False)
+    t0 = time.perf_counter()
+    rec = Runner(pipe, cfg, task["flight"], st).run()
+    return {"flight": task["flight"], "out_dir": task["out_dir"], "seconds": time.perf_counter() - t0,
+            "run_id": rec["run_id"], "skipped": len(rec.get("skipped", [])), "funnel": rec.get("funnel")}

@@ -145,3 +145,22 @@ def test_clirunner_help_of_every_command():
         r = CliRunner().invoke(cli, [name, "--help"])
         assert r.exit_code == 0, (name, r.output)
         assert name in COMMANDS
+
+
+def test_run_batch_serial_and_dask_give_identical_outputs(numbers_setup, tmp_path):
+    import pytest
+
+    pytest.importorskip("dask.distributed")
+    flight, pipe, cfg = numbers_setup
+    f2 = tmp_path / "flight2"
+    f2.mkdir()
+    (f2 / "numbers.txt").write_text("g0 5\ng1 6\n")
+    outs = {}
+    for ex in ("serial", "dask"):
+        code, out, err = invoke(["run-batch", str(flight), str(f2), "--pipeline", str(pipe), "-c", str(cfg),
+                                 "--executor", ex, "--workers", "2", "--out", str(tmp_path / ex),
+                                 "--cache-dir", str(tmp_path / f"cache_{ex}"), "--json"])
+        assert code == 0, err
+        assert json.loads(out.splitlines()[-1])["executor"] == ex
+        outs[ex] = {p.name: (tmp_path / ex / p.name / "report.txt").read_text() for p in (flight, f2)}
+    assert outs["serial"] == outs["dask"] == {"flight": "hello: 14.0\n", "flight2": "hello: 61.0\n"}

@@ -1,0 +1,62 @@
+"""`levee-inspect run-batch FLIGHT_DIR... -c CONFIG [--executor serial|process|dask]`: flights
+are independent, so a batch is parallelised over flights (each flight runs serially inside
+its worker); with --executor dask a LocalCluster is started, or --scheduler ADDR joins an
+existing cluster (its workers must see the same paths: flights, configs, cache)."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import click
+
+from levee_inspect.commands._common import DEFAULT_PIPELINE
+
+
+@click.command("run-batch")
+@click.argument("flights", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
+@click.option("-c", "--config", "configs", multiple=True, type=click.Path(dir_okay=False, exists=True))
+@click.option("--pipeline", default=DEFAULT_PIPELINE, show_default=True)
+@click.option("--set", "sets", multiple=True, metavar="STAGE.KEY=VALUE")
+@click.option("--out", "out_root", type=click.Path(file_okay=False), default="out/batch", show_default=True,
+              help="One sub-folder per flight.")
+@click.option("--executor", type=click.Choice(["serial", "process", "dask"]), default="serial", show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=None)
+@click.option("--scheduler", default=None, help="Address of an existing Dask scheduler.")
+@click.option("--cache-dir", type=click.Path(file_okay=False), default=None)
+@click.option("--json", "as_json", is_flag=True, help="Last line: one JSON object with the timings.")
+def command(flights, configs, pipeline, sets, out_root, executor, workers, scheduler, cache_dir, as_json):
+    """Run the pipeline over several flight folders."""
+    from levee_inspect.cache import default_cache_dir
+    from levee_inspect.config import resolve_config
+    from levee_inspect.executors import make_executor
+    from levee_inspect.pipeline import load_pipeline, resolve_pipeline_path
+    from levee_inspect.runner import run_flight_task
+
+    pipe_path = resolve_pipeline_path(pipeline)
+    pipe = load_pipeline(pipe_path)
+    resolve_config(pipe.config_classes(), list(configs), list(sets), pipeline_name=pipe.name)  # fail early
+    names = [Path(f).resolve().name for f in flights]
+    if len(set(names)) != len(names):
+        from levee_inspect.errors import ConfigError
+
+        raise ConfigError("two flights share a folder name; their outputs would collide under --out")
+    cache = str(Path(cache_dir).resolve()) if cache_dir else str(default_cache_dir())
+    tasks = [{"pipeline": str(Path(pipe_path).resolve()), "configs": [str(Path(c).resolve()) for c in configs],
+              "sets": list(sets), "flight": str(Path(f).resolve()), "cache_dir": cache,
+              "out_dir": str((Path(out_root) / n).resolve())} for f, n in zip(flights, names, strict=True)]
+    ex = make_executor(executor, workers or min(len(tasks), os.cpu_count() or 1), scheduler)
+    t0 = time.perf_counter()
+    try:
+        results = sorted(ex.map(run_flight_task, tasks), key=lambda r: r["flight"])
+    finally:
+        ex.close()
+    wall = time.perf_counter() - t0
+    for r in results:
+        click.echo(f"{Path(r['flight']).name}: {r['seconds']:.1f} s, funnel {r['funnel']}, {r['skipped']} skipped -> {r['out_dir']}")
+    click.echo(f"batch of {len(results)} flights in {wall:.1f} s ({executor}, workers={workers or 'auto'})")
+    if as_json:
+        click.echo(json.dumps({"wall_s": wall, "executor": executor, "workers": workers,
+                               "flights": [{k: r[k] for k in ("flight", "seconds", "out_dir")} for r in results]}))
