@@ -14,6 +14,8 @@ LidarChunk: x, y, z (N,) float64 world metres (target CRS), intensity_raw (N,) u
     intensity_norm (N,) float32 0..1, classification (N,) uint8, gps_time (N,) float64 (NaN when the
     point format has none), return_number, number_of_returns (N,) uint8, file (str)
 remove_outliers(x, y, z, nb_neighbors=20, std_ratio=2.0) -> (N,) bool keep mask (open3d)
+lidar_bounds(paths, crs_override=None, target_crs=None) -> (xmin, ymin, xmax, ymax) in the target
+    CRS from the headers (box edges densified before reprojection), for rasterize_lidar
 
 Intensity: LAS stores uint16, but sensors fill different ranges (DJI "reflectivity" 0-255, 8-bit
 sensors 0-255, 12-bit 0-4095, 10/12-bit values scaled to 16 bits 0-65535). Each file gets one
@@ -237,3 +239,38 @@ def remove_outliers(
     keep = np.zeros(len(pts), dtype=bool)
     keep[np.asarray(idx, dtype=np.int64)] = True
     return keep
+
+
+def lidar_bounds(
+    paths: Sequence[str | Path], crs_override=None, target_crs=None
+) -> tuple[float, float, float, float]:
+    """Union of the files' header boxes, reprojected to target_crs (edges densified, 21 points a side)."""
+    from pyproj import CRS, Transformer
+
+    tgt = None if target_crs is None else CRS.from_user_input(target_crs)
+    ovr = None if crs_override is None else CRS.from_user_input(crs_override)
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    for p in paths:
+        path = Path(p)
+        with _open(path) as f:
+            h = f.header
+            src = _header_crs(h) or ovr
+            if src is None:
+                raise InputError(
+                    "LAS/LAZ has no CRS (no WKT or GeoTIFF keys) and flight.yaml gives none",
+                    path=path,
+                    hint="add crs: to flight.yaml",
+                )
+            (x0, y0), (x1, y1) = h.mins[:2], h.maxs[:2]
+        s = np.linspace(0.0, 1.0, 21)
+        bx = np.concatenate([x0 + (x1 - x0) * s, np.full(21, x1), x1 - (x1 - x0) * s, np.full(21, x0)])
+        by = np.concatenate([np.full(21, y0), y0 + (y1 - y0) * s, np.full(21, y1), y1 - (y1 - y0) * s])
+        if tgt is not None and not src.equals(tgt):
+            bx, by = Transformer.from_crs(src, tgt, always_xy=True).transform(bx, by)
+        xs.append(np.asarray(bx))
+        ys.append(np.asarray(by))
+    if not xs:
+        raise InputError("no LiDAR files given")
+    ax, ay = np.concatenate(xs), np.concatenate(ys)
+    return float(ax.min()), float(ay.min()), float(ax.max()), float(ay.max())
