@@ -1,0 +1,99 @@
+"""Fast CPU inference for DNA-Net: load once per worker, predict batches of enhanced frames.
+
+Public API
+----------
+SegmentRunner(weights, device="cpu", threads=None, bf16="auto", batch=4)
+    weights: a checkpoint path (models.weights_io) or an already loaded checkpoint dict.
+    threads: torch intra-op threads (None: leave torch's setting).
+    bf16: True / False / "auto" (on when the CPU has native bf16 matmul: AVX-512 BF16 or AMX).
+    predict(images: list of (H, W) uint8) -> list of (H, W) float32 probabilities of "cold region"
+        (fused head). Same-size images are batched `batch` at a time; any size works.
+    .arch, .normalisation, .metrics, .bf16 (the resolved flag)
+cpu_supports_bf16() -> bool
+default_weights_path() -> Path of the shipped levee_inspect/models/weights/dnanet_sim.pt
+
+Optimisations (measured in benchmarks/bench_dnanet.py): eval-mode BatchNorm, channels_last memory
+format (oneDNN's preferred layout for convolutions), torch.inference_mode, bf16 autocast on CPUs that
+execute bf16 natively.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def default_weights_path() -> Path:
+    return Path(__file__).resolve().parent / "weights" / "dnanet_sim.pt"
+
+
+def cpu_supports_bf16() -> bool:
+    """True when oneDNN can run bf16 natively here (AVX-512 BF16 or AMX)."""
+    import torch
+
+    try:
+        if hasattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported"):
+            return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except Exception:  # noqa: BLE001 - private op; fall back to the CPU flags
+        pass
+    try:
+        flags = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+    return " avx512_bf16" in flags or " amx_bf16" in flags
+
+
+class SegmentRunner:
+    """DNA-Net loaded once; predict() maps enhanced uint8 frames to cold-region probabilities."""
+
+    def __init__(self, weights, device: str = "cpu", threads: int | None = None, bf16="auto", batch: int = 4):
+        import torch
+
+        from levee_inspect.errors import ConfigError, InputError
+        from levee_inspect.models.dnanet import build_from_arch
+        from levee_inspect.models.weights_io import load_checkpoint
+
+        if device != "cpu":
+            raise ConfigError(f"device {device!r} not supported", hint="inference runs on the CPU")
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        ckpt = weights if isinstance(weights, dict) else load_checkpoint(weights)
+        self.arch = dict(ckpt["arch"])
+        self.normalisation = dict(ckpt["normalisation"])
+        self.metrics = dict(ckpt.get("metrics") or {})
+        try:
+            model = build_from_arch(self.arch)
+            model.load_state_dict(ckpt["state_dict"])
+        except (RuntimeError, ValueError, TypeError) as exc:
+            where = weights if not isinstance(weights, dict) else None
+            raise InputError(f"checkpoint does not fit DNA-Net: {str(exc).splitlines()[0][:200]}", path=where) from None
+        self.model = model.eval().to(memory_format=torch.channels_last)
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.bf16 = cpu_supports_bf16() if bf16 == "auto" else bool(bf16)
+        self.batch = max(int(batch), 1)
+
+    def predict(self, images: list[np.ndarray]) -> list[np.ndarray]:
+        import torch
+
+        from levee_inspect.models.dnanet import normalise
+
+        imgs = [np.asarray(im) for im in images]
+        for im in imgs:
+            if im.ndim != 2 or im.dtype != np.uint8:
+                raise ValueError(f"expected (H, W) uint8 images, got {im.dtype} {im.shape}")
+        out: list[np.ndarray | None] = [None] * len(imgs)
+        by_size: dict[tuple[int, int], list[int]] = {}
+        for k, im in enumerate(imgs):
+            by_size.setdefault(im.shape, []).append(k)
+        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            for idxs in by_size.values():
+                for s in range(0, len(idxs), self.batch):
+                    chunk = idxs[s : s + self.batch]
+                    x = normalise(np.stack([imgs[k] for k in chunk]), self.normalisation)
+                    x = x.contiguous(memory_format=torch.channels_last)
+                    prob = torch.sigmoid(self.model(x)[-1].float())[:, 0].contiguous().numpy()
+                    for k, p in zip(chunk, prob, strict=True):
+                        out[k] = p.astype(np.float32, copy=False)
+        return out  # type: ignore[return-value]

@@ -1,0 +1,114 @@
+import pytest
+import torch
+
+from levee_inspect.models.dnanet import (
+    BACKBONES,
+    ChannelAttention,
+    DNANet,
+    ResCBAMBlock,
+    SpatialAttention,
+    build_from_arch,
+    normalise,
+)
+
+TINY = dict(nb_filter=(2, 4, 4, 8, 8), num_blocks=(1, 1, 1, 1))
+
+
+@pytest.mark.parametrize("hw", [(32, 32), (37, 50), (17, 16), (512, 640)])
+def test_any_input_size_returns_input_size(hw):
+    torch.manual_seed(0)
+    net = DNANet(**TINY).eval()
+    with torch.inference_mode():
+        outs = net(torch.randn(1, 1, *hw))
+    # deep supervision: heads on L^{0,1}, L^{0,2}, L^{0,3} and the fused map
+    assert len(outs) == 4
+    for o in outs:
+        assert o.shape == (1, 1, *hw)
+        assert torch.isfinite(o).all()
+
+
+def test_without_deep_supervision_and_levels():
+    net = DNANet(nb_filter=(2, 4, 8), num_blocks=(1, 1), deep_supervision=False).eval()
+    assert net.stride == 4
+    with torch.inference_mode():
+        (o,) = net(torch.randn(2, 1, 30, 22))
+    assert o.shape == (2, 1, 30, 22)
+    ds = DNANet(nb_filter=(2, 4, 8), num_blocks=(1, 1))
+    assert len(ds(torch.randn(1, 1, 16, 16))) == 2
+
+
+def test_padding_does_not_leak_into_output_size_or_batch():
+    torch.manual_seed(1)
+    net = DNANet(**TINY).eval()
+    x = torch.randn(2, 1, 40, 24)
+    with torch.inference_mode():
+        both = net(x)[-1]
+        one = net(x[1:])[-1]
+    torch.testing.assert_close(both[1:], one, rtol=1e-4, atol=1e-5)
+
+
+def test_published_layout_channels_and_depths():
+    net = DNANet(nb_filter=(16, 32, 64, 128, 256), num_blocks="resnet34")
+    assert [len(net.nodes[f"{i}_0"]) for i in range(1, 5)] == list(BACKBONES["resnet34"])
+    # L^{1,1} takes [L^{1,0}, up(L^{2,0}), maxpool(L^{0,1})] = 32 + 64 + 16 channels (eq. 5)
+    assert net.nodes["1_1"].conv1.in_channels == 32 + 64 + 16
+    # L^{0,4} takes four dense skips of 16 and up(L^{1,3}) of 32
+    assert net.nodes["0_4"].conv1.in_channels == 4 * 16 + 32
+    # L^{2,2}: 2 x 64 + 128 + 32
+    assert net.nodes["2_2"].conv1.in_channels == 2 * 64 + 128 + 32
+    assert net.fpf_fuse.conv1.in_channels == 5 * 16
+    n_params = sum(p.numel() for p in DNANet(num_blocks="resnet18").parameters())
+    assert 3.5e6 < n_params < 5.0e6  # the published ResNet-18 DNA-Net has ~4.7 M
+    with pytest.raises(ValueError):
+        DNANet(nb_filter=(4, 8, 16), num_blocks=(1, 1, 1))
+    with pytest.raises(ValueError):
+        build_from_arch({"nb_filter": [2, 4], "num_blocks": [1], "dropout": 0.1})
+
+
+def test_channel_attention_math():
+    ca = ChannelAttention(2, ratio=16)  # hidden width max(2 // 16, 1) = 1
+    with torch.no_grad():
+        ca.fc1.weight.copy_(torch.tensor([[1.0, 1.0]]).view(1, 2, 1, 1))
+        ca.fc2.weight.copy_(torch.tensor([[1.0], [-1.0]]).view(2, 1, 1, 1))
+    x = torch.tensor([[[[1.0, 3.0]], [[0.0, 2.0]]]])  # (1, 2, 1, 2)
+    # max-pool: (3, 2) -> relu(5) -> (5, -5); avg-pool: (2, 1) -> relu(3) -> (3, -3)
+    expected = torch.sigmoid(torch.tensor([8.0, -8.0])).view(1, 2, 1, 1)
+    torch.testing.assert_close(ca(x), expected)
+
+
+def test_spatial_attention_math():
+    sa = SpatialAttention()
+    with torch.no_grad():
+        sa.conv.weight.zero_()
+        sa.conv.weight[0, 0, 3, 3] = 1.0  # centre tap on the channel max
+        sa.conv.weight[0, 1, 3, 3] = 2.0  # centre tap on the channel mean
+    x = torch.tensor([[[[1.0, -2.0]], [[3.0, 0.0]]]])
+    # pixel 0: max 3, mean 2 -> 3 + 4 = 7; pixel 1: max 0, mean -1 -> -2
+    torch.testing.assert_close(sa(x), torch.sigmoid(torch.tensor([[[[7.0, -2.0]]]])))
+
+
+def test_block_applies_ms_times_mc_before_identity():
+    torch.manual_seed(0)
+    blk = ResCBAMBlock(3, 3).eval()
+    x = torch.randn(1, 3, 8, 8)
+    with torch.no_grad():
+        body = blk.bn2(blk.conv2(torch.relu(blk.bn1(blk.conv1(x)))))
+        mc = blk.ca(body)
+        l2 = blk.sa(mc * body) * (mc * body)  # L'' = Ms(Mc L) * Mc * L
+        torch.testing.assert_close(blk(x), torch.relu(l2 + x))
+
+
+def test_normalise():
+    import numpy as np
+
+    t = normalise(np.array([[0, 255]], np.uint8))
+    assert t.shape == (1, 1, 1, 2)
+    torch.testing.assert_close(t.flatten(), torch.tensor([-0.45 / 0.225, 0.55 / 0.225]))
+
+
+def test_gradients_reach_every_parameter():
+    net = DNANet(nb_filter=(2, 4, 4), num_blocks=(1, 1))
+    loss = sum(o.mean() for o in net(torch.randn(2, 1, 16, 16)))
+    loss.backward()
+    missing = [n for n, p in net.named_parameters() if p.grad is None]
+    assert missing == []

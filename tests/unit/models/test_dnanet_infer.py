@@ -1,0 +1,38 @@
+import numpy as np
+import torch
+
+from levee_inspect.models.dnanet import NORMALISATION, DNANet, normalise
+from levee_inspect.models.infer import SegmentRunner, cpu_supports_bf16
+from levee_inspect.models.weights_io import save_checkpoint
+
+ARCH = {"in_channels": 1, "num_classes": 1, "nb_filter": [2, 4, 4, 8], "num_blocks": [1, 1, 1], "deep_supervision": True}
+
+
+def _weights(tmp_path):
+    torch.manual_seed(0)
+    net = DNANet(**ARCH)
+    ck = {"state_dict": net.state_dict(), "arch": ARCH, "train_config": {}, "metrics": {}, "normalisation": dict(NORMALISATION)}
+    return save_checkpoint(tmp_path / "w.pt", ck), net
+
+
+def test_runner_matches_plain_model_and_batches_mixed_sizes(tmp_path):
+    path, net = _weights(tmp_path)
+    runner = SegmentRunner(path, threads=1, bf16=False, batch=2)
+    rng = np.random.default_rng(0)
+    imgs = [rng.integers(0, 256, s, dtype=np.uint8) for s in [(24, 40), (24, 40), (24, 40), (19, 33)]]
+    probs = runner.predict(imgs)
+    assert [p.shape for p in probs] == [(24, 40)] * 3 + [(19, 33)]
+    assert all(p.dtype == np.float32 and 0 <= p.min() and p.max() <= 1 for p in probs)
+    net.eval()
+    with torch.inference_mode():
+        ref = torch.sigmoid(net(normalise(imgs[3]))[-1])[0, 0].numpy()
+    np.testing.assert_allclose(probs[3], ref, atol=1e-5)
+
+
+def test_bf16_close_to_fp32(tmp_path):
+    path, _ = _weights(tmp_path)
+    img = np.random.default_rng(1).integers(0, 256, (32, 32), dtype=np.uint8)
+    p32 = SegmentRunner(path, bf16=False).predict([img])[0]
+    p16 = SegmentRunner(path, bf16=True).predict([img])[0]
+    assert np.abs(p32 - p16).max() < 0.05
+    assert isinstance(cpu_supports_bf16(), bool)
