@@ -276,6 +276,21 @@ def _morphological_ground(zmin: np.ndarray, window_cells: int) -> np.ndarray:
     return np.minimum(opened, filled)
 
 
+def _estimate_density(cnt: np.ndarray, cell_m: float) -> float:
+    """Returns per m2 where the sensor saw something (see fill_sampling_gaps)."""
+    rows, cols = cnt.shape
+    k = 1
+    while True:
+        pr, pc = (-rows) % k, (-cols) % k
+        a = np.pad(cnt, ((0, pr), (0, pc)))
+        blocks = a.reshape(a.shape[0] // k, k, a.shape[1] // k, k).sum(axis=(1, 3))
+        occ = blocks[blocks > 0]
+        med = float(np.median(occ)) if occ.size else 0.0
+        if med >= 10 or k * cell_m >= 50.0 or k >= max(rows, cols):
+            return med / (k * cell_m) ** 2
+        k *= 2
+
+
 def fill_sampling_gaps(
     raster: Raster,
     count: Raster | np.ndarray,
@@ -285,8 +300,9 @@ def fill_sampling_gaps(
 ) -> tuple[Raster, np.ndarray]:
     """Fill cells that are empty only because of sampling density, keep true voids.
 
-    Rule: let d be the expected return density (returns per m2; default the mean count per
-    occupied cell / cell area, i.e. the density where the sensor did see something). Each empty
+    Rule: let d be the expected return density (returns per m2; default estimated from the data:
+    the median return count of the occupied blocks of a coarser grid whose blocks are doubled
+    until that median reaches 10 returns, over the block area; robust to edges and voids). Each empty
     cell looks at a square window just large enough to expect `min_expected` returns
     (side = sqrt(min_expected / d), at least 3 cells). If the window holds at least
     `min_support` x the returns expected there, the cell is a sampling gap and gets the
@@ -296,12 +312,11 @@ def fill_sampling_gaps(
 
     cnt = np.asarray(count.values if isinstance(count, Raster) else count, dtype=np.float64)
     vals = np.asarray(raster.values, dtype=np.float64)
-    cell_area = raster.cell_m**2
     occupied = cnt > 0
     if not occupied.any():
         return raster.with_values(raster.values.copy()), np.ones(cnt.shape, dtype=bool)
     if expected_density is None:
-        expected_density = float(cnt[occupied].mean()) / cell_area
+        expected_density = _estimate_density(cnt, raster.cell_m)
     side_m = np.sqrt(min_expected / max(expected_density, 1e-12))
     win = int(np.ceil(side_m / raster.cell_m))
     win = max(3, win + (1 - win % 2))  # odd, >= 3

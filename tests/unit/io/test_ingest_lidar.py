@@ -218,10 +218,10 @@ def test_topography_water_vs_ground_and_voids():
             float(void[lake].mean()),
             float(void[~lake].mean()),
         )
-    # measured (docs/ingest.md): 1 m cells: 45.6 % empty, 19.6 % true voids after the sampling-gap
-    # fill, 2.4 % inside the lake against 20.6 % elsewhere: this lake returned points, so
+    # measured (docs/ingest.md): 1 m cells: 45.6 % empty, 16.5 % true voids after the sampling-gap
+    # fill, 1.3 % inside the lake against 17.4 % elsewhere: this lake returned points, so
     # here voids are not where the water is.
     raw1, void1, lake1, rest1 = shares[1.0]
-    assert raw1 == pytest.approx(0.456, abs=0.01) and void1 == pytest.approx(0.196, abs=0.01)
+    assert raw1 == pytest.approx(0.456, abs=0.01) and void1 == pytest.approx(0.165, abs=0.01)
     assert lake1 < 0.05 and rest1 > 0.15
     assert shares[2.0][0] < raw1  # coarser cells: fewer empty cells
