@@ -191,7 +191,7 @@ def place_objects(rng: np.random.Generator, levee: Levee, cfg, a_range: tuple[fl
     decoy_classes = _pick(rng, cfg.decoy_mix, cfg.n_decoys)
     for cls in decoy_classes:
         if cls in ("tree", "shadow"):
-            def mk():
+            def mk(cls=cls):
                 # 'shadow' decoys: a tree standing where its shadow falls on the road / toe
                 d0 = rng.uniform(-34.0, -30.3) if cls == "tree" else rng.uniform(-36.0, -31.0)
                 x, y = levee.at(P.a(3), d0)

@@ -5,7 +5,7 @@ lidar_points_per_s pulses per second; only every keep_every-th pulse is stored (
 thinning so the file sizes stay sane; the pattern and the per-point physics are unchanged).
 Range noise 2 cm. Intensity = reflectance(905 nm) * cos(incidence)^0.8 * (30 m / range)^2 on a
 12-bit scale, stored * 16 (full 16-bit range). Water: diffuse returns are rare (the beam
-reflects away), the few that return are specular glints within ~4 deg of the surface normal
+reflects away), the few that return are specular glints within ~2.5 deg of the surface normal
 and are moderate-to-high in intensity; thin flowing water films and wet patches absorb part
 of the beam and drop some returns. Trees give a canopy return and often a ground last return.
 Classes: 1 unclassified (vehicles), 2 ground, 3 low vegetation (crops), 5 high vegetation,
@@ -126,11 +126,11 @@ def simulate_lidar(world, flight, cfg, rng: np.random.Generator, keep_every: int
                 if c == "tree":
                     second[sub] = rng.random(sub.size) < 0.35
         cos_inc = np.clip(-(d * nrm).sum(axis=1), 0.05, 1.0)
-        # water: specular, returns only near the normal; wet films absorb part of the beam
-        glint = cos_inc > np.cos(np.radians(4.0))
+        # water: specular, returns only within ~2.5 deg of the normal; wet films absorb part of the beam
+        glint = cos_inc > np.cos(np.radians(2.5))
         keep = np.ones(n, bool)
         w = water > 0.5
-        keep[w] = rng.random(w.sum()) < np.where(glint[w], 0.5, 0.004)
+        keep[w] = rng.random(w.sum()) < np.where(glint[w], 0.25, 0.003)
         refl = np.where(w, np.where(glint, rng.uniform(0.35, 0.8, n), 0.1), refl)
         keep &= rng.random(n) > 0.7 * film
         refl = refl * (1.0 - 0.6 * film)

@@ -29,7 +29,7 @@ def fractal_texture(rng: np.random.Generator, size: int, beta: float) -> np.ndar
 class NoiseBank:
     """A few textures: index 0..n-1 with spectral slopes from `betas`."""
 
-    def __init__(self, rng: np.random.Generator, size: int = 512, betas: tuple[float, ...] = (2.0, 2.0, 2.6, 1.6, 1.0, 0.4)):
+    def __init__(self, rng: np.random.Generator, size: int = 512, betas: tuple[float, ...] = (3.0, 2.0, 2.6, 1.6, 1.0, 0.4, 3.0)):
         self.size = size
         self.tex = [fractal_texture(rng, size, b) for b in betas]
         self.offsets = rng.uniform(0, size, size=(len(betas), 2))

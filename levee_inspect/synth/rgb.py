@@ -139,12 +139,20 @@ def shade_rgb(world, s) -> np.ndarray:
     return np.clip(col * light[:, None].astype(np.float32), 0, 1).astype(np.float32)
 
 
-def render_rgb(world, camera, pose_s, rng: np.random.Generator, grid_step: int = 8, band_rows: int = 256) -> np.ndarray:
+def render_rgb(world, camera, pose_s, rng: np.random.Generator, grid_step: int = 8, band_rows: int = 256,
+               max_render_px: float = 1.7e6) -> np.ndarray:
     """(H, W, 3) uint8 BGR image. World points are ray-cast every grid_step pixels and
-    interpolated; shading and textures are evaluated at every pixel in bands of rows."""
+    interpolated; shading and textures are evaluated at every pixel in bands of rows.
+    Frames larger than max_render_px (the full 26 Mpx AlphaAir frame) are shaded at a reduced
+    size (about the thermal GSD at 1/4 of 6252x4168), upsampled (bicubic):
+    detail finer than that is not simulated."""
     import cv2
 
     H, W = camera.height, camera.width
+    if H * W > max_render_px:
+        f = float(np.sqrt(max_render_px / (H * W)))
+        small = render_rgb(world, camera.scaled(f), pose_s, rng, grid_step, band_rows, max_render_px=np.inf)
+        return cv2.resize(small, (W, H), interpolation=cv2.INTER_CUBIC)
     step = max(1, min(grid_step, H // 4, W // 4))
     coarse_cam = camera
     pts_grid = world.raycast(coarse_cam, pose_s, step=step) if step == 1 else None

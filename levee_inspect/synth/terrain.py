@@ -73,8 +73,15 @@ class Levee:
 
     def offset(self, x, y):
         """(a, d): along-levee coordinate and offset from the centre line."""
+        # The shaders ask for the same point arrays many times: remember the last answer.
+        memo = getattr(self, "_memo", None)
+        if memo is not None and memo[0] is x and memo[1] is y:
+            return memo[2], memo[3]
         a, c = self.local(x, y)
-        return a, c - self.c0(a)
+        d = c - self.c0(a)
+        if isinstance(x, np.ndarray) and x.size > 1000:
+            self._memo = (x, y, a, d)
+        return a, d
 
     def at(self, a, d):
         """Scene xy of levee coordinates (a, d)."""

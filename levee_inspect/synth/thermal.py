@@ -139,9 +139,9 @@ def apparent_temp_c(world, s, env: ThermalEnv | None = None) -> np.ndarray:
     # moisture / compaction texture: low spatial frequencies only (thermal diffusion smooths the rest)
     b = world.bank
     t1 = b.sample(0, s.x, s.y, 0.08)
-    t2 = b.sample(1, s.x, s.y, 0.02)
+    t2 = b.sample(1, s.x, s.y, 0.03)
     rows = world.levee.crop_rows(s.x, s.y).astype(np.float32)
-    t = env.t_air_c + gain * sun_on * (1.0 - 0.8 * shade) + night * (1.0 - env.s_flat) + tex * (0.8 * t1 + 0.35 * t2)
+    t = env.t_air_c + gain * sun_on * (1.0 - 0.8 * shade) + night * (1.0 - env.s_flat) + tex * (0.8 * t1 + 0.3 * t2)
     t = t + np.where(s.mat == M_CROP, -0.6 * rows * env.s_flat, 0.0).astype(np.float32)
     t = np.where(s.mat == M_RIVER, env.t_river_c + 0.15 * t1, t)
     # iron well covers

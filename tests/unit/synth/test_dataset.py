@@ -1,0 +1,81 @@
+"""synth-dataset: layout, masks, aligned pairs, determinism, speed."""
+
+from __future__ import annotations
+
+import hashlib
+
+import cv2
+import numpy as np
+import tifffile
+
+
+def test_dataset_layout_and_determinism(tmp_path):
+    from levee_inspect.synth.dataset import write_dataset
+
+    res = write_dataset(tmp_path / "a", 5, seed=3)
+    write_dataset(tmp_path / "b", 5, seed=3)
+    a, b = tmp_path / "a", tmp_path / "b"
+    ids = sorted(p.stem for p in (a / "images").glob("*.tif"))
+    assert len(ids) == 5 and res["n"] == 5
+    train = (a / "split" / "train.txt").read_text().split()
+    test = (a / "split" / "test.txt").read_text().split()
+    assert sorted(train + test) == ids and len(test) == 1 and not set(train) & set(test)
+    for sid in ids:
+        t = tifffile.imread(a / "images" / f"{sid}.tif")
+        assert t.dtype == np.uint16 and t.shape == (512, 640)
+        m = cv2.imread(str(a / "masks" / f"{sid}.png"), cv2.IMREAD_UNCHANGED)
+        h = cv2.imread(str(a / "hazard_masks" / f"{sid}.png"), cv2.IMREAD_UNCHANGED)
+        assert m.dtype == np.uint8 and set(np.unique(m)) <= {0, 255} and set(np.unique(h)) <= {0, 255}
+        assert not np.any((h > 0) & (m == 0))  # hazards are part of the cold-region target
+        rgb = cv2.imread(str(a / "pairs" / "rgb" / f"{sid}.jpg"))
+        assert rgb.shape == (512, 640, 3)
+        assert (a / "pairs" / "thermal" / f"{sid}.tif").read_bytes() == (a / "images" / f"{sid}.tif").read_bytes()
+        for sub in ("images", "masks", "hazard_masks"):
+            ext = "tif" if sub == "images" else "png"
+            pa, pb = a / sub / f"{sid}.{ext}", b / sub / f"{sid}.{ext}"
+            assert hashlib.sha256(pa.read_bytes()).digest() == hashlib.sha256(pb.read_bytes()).digest()
+
+
+def test_pairs_are_pixel_aligned(tmp_path):
+    """The RGB of a pair is rendered through the thermal camera: an object edge sits on the same pixels."""
+    from levee_inspect.synth.dataset import render_sample
+    from levee_inspect.synth.noise import NoiseBank
+
+    bank = NoiseBank(np.random.default_rng(0))
+    found = 0
+    for i in range(12):
+        temp_c, haz, cold, bgr, info = render_sample(i, 7, bank)
+        if info["season"] != "summer" or not (8.0 < info["time_of_day"] < 16.0):
+            continue
+        g = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
+        tt = temp_c.astype(np.float32)
+        # cross-correlate gradient magnitudes: the best shift must be (0, 0)
+        ga = cv2.GaussianBlur(np.hypot(*np.gradient(g)), (0, 0), 2)
+        gb = cv2.GaussianBlur(np.hypot(*np.gradient(tt)), (0, 0), 2)
+        best, arg = -np.inf, None
+        for dy in range(-4, 5, 2):
+            for dx in range(-4, 5, 2):
+                c = np.corrcoef(np.roll(ga, (dy, dx), axis=(0, 1))[20:-20, 20:-20].ravel(), gb[20:-20, 20:-20].ravel())[0, 1]
+                if c > best:
+                    best, arg = c, (dy, dx)
+        if best > 0.2:
+            assert arg == (0, 0), (i, arg, best)
+            found += 1
+        if found >= 2:
+            break
+    assert found >= 1
+
+
+def test_dataset_speed_thermal_only():
+    import time
+
+    from levee_inspect.synth.dataset import render_sample
+    from levee_inspect.synth.noise import NoiseBank
+
+    bank = NoiseBank(np.random.default_rng(0))
+    render_sample(0, 1, bank, with_rgb=False)
+    t0 = time.process_time()
+    for i in range(1, 5):
+        render_sample(i, 1, bank, with_rgb=False)
+    per = (time.process_time() - t0) / 4
+    assert per < 0.6  # CPU seconds per sample (target ~0.5 s = 2 frames/s on one core)
