@@ -101,7 +101,8 @@ def main(argv: list[str] | None = None) -> None:
             tb = tb.tb_next
         if tb is not None:
             where = f" (at {tb.tb_frame.f_code.co_filename.rsplit('/', 1)[-1]}:{tb.tb_lineno})"
-        click.echo(f"error: {type(exc).__name__}: {exc}{where}; rerun with --debug for the traceback", err=True)
+        text = " ".join(str(exc).split())[:300]  # one line, whatever the exception's text holds
+        click.echo(f"error: {type(exc).__name__}: {text}{where}; rerun with --debug for the traceback", err=True)
         sys.exit(1)
 
 

@@ -94,8 +94,11 @@ def _resolve_rig(rig: str, flight_root: Path, rigs_dir: Path | None, cfg_path: P
             cands.append(Path(d) / f"{rig}.yaml")
     for c in cands:
         if c.is_file():
-            with open(c, encoding="utf-8") as fh:
-                data = yaml.safe_load(fh) or {}
+            try:
+                with open(c, encoding="utf-8") as fh:
+                    data = yaml.safe_load(fh) or {}
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"invalid YAML in rig file: {str(exc).splitlines()[0]}", path=c) from None
             if not isinstance(data, dict):
                 raise ConfigError("rig file must be a mapping", path=c)
             return c, data
@@ -122,7 +125,7 @@ def load_flight(flight_dir: str | Path, rigs_dir: str | Path | None = None) -> F
         with open(cfg_path, encoding="utf-8") as fh:
             raw = yaml.safe_load(fh) or {}
     except yaml.YAMLError as exc:
-        raise ConfigError(f"invalid YAML: {str(exc).splitlines()[0]}", path=cfg_path) from exc
+        raise ConfigError(f"invalid YAML: {str(exc).splitlines()[0]}", path=cfg_path) from None
     if not isinstance(raw, dict):
         raise ConfigError("flight.yaml must be a mapping", path=cfg_path)
     for k in raw:

@@ -16,7 +16,8 @@ Row (JSON-serialisable; lists for arrays):
     imu_xyz_w [3] (POS position at t_TIR), alt_agl_m (camera height above the DSM at nadir, or None)
 Skip record: {file, camera ("thermal" | "rgb"), reason}.
 
-Rules: a thermal file is used only if it has a trigger, can be read (header check), has a POS pose
+Rules: a thermal file is used only if it is not byte-identical to the previous thermal frame in
+trigger order (a NUC-frozen camera repeats its last frame; skipped with that reason), has a trigger, can be read (header check), has a POS pose
 at its trigger time (inside the trajectory, not in a gap) and an RGB partner. The partner is the
 usable RGB frame nearest in trigger time, within max_pair_dt_s. Frames in = rows + skipped: every
 thermal file on disk, every trigger naming a missing file, and every RGB file left without a
@@ -125,15 +126,28 @@ def build_frame_table(
 
     rows: list[dict] = []
     used_rgb: set[str] = set()
+    prev_thermal: tuple[str, str] | None = None  # (file name, sha256) of the previous thermal frame in time
     for name, trig in sorted(by_cam["thermal"].items(), key=lambda kv: kv[1].gps_time_s):
         p = on_disk["thermal"].get(name)
         if p is None:
             continue
+        dup_of = None
+        if check_files:
+            # A camera frozen during NUC repeats the previous frame byte for byte: its image shows
+            # the ground under the previous pose, so with this trigger's pose it would mislocate.
+            fhash = _file_sha256(p)
+            if fhash and prev_thermal is not None and prev_thermal[1] == fhash:
+                dup_of = prev_thermal[0]
+            prev_thermal = (name, fhash)
         try:
             kind = detect_thermal_kind(p) if check_files else None
             xyz, roll, pitch, yaw, vel = trajectory.pose_at(trig.gps_time_s)
         except FrameSkip as exc:
             skipped.append({"file": str(p), "camera": "thermal", "reason": _reason(exc)})
+            continue
+        if dup_of is not None:
+            skipped.append({"file": str(p), "camera": "thermal",
+                            "reason": f"NUC-frozen duplicate: byte-identical to the previous frame {dup_of}"})
             continue
         if len(rgb_t) == 0:
             skipped.append(
@@ -191,6 +205,16 @@ def build_frame_table(
             skipped.append({"file": str(p), "camera": "rgb", "reason": reason})
     rows.sort(key=lambda r: r["t_tir_s"])
     return rows, skipped
+
+
+def _file_sha256(path: Path) -> str:
+    import hashlib
+
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return ""  # unreadable: detect_thermal_kind reports it with the reason
+    return hashlib.sha256(data).hexdigest() if data else ""
 
 
 def _check_rgb(path: Path) -> None:

@@ -20,7 +20,12 @@ from levee_inspect.stages.common import flight_info, read_json, write_json
 
 
 class LidarConfig(StageConfig):
-    cell_m: float = Field(0.10, gt=0.005, le=5.0, description="raster cell (m); holds several returns")
+    cell_m: float | None = Field(None, gt=0.005, le=5.0,
+                                 description="raster cell (m); None: chosen from the point density so that a "
+                                             "cell holds returns_per_cell returns")
+    returns_per_cell: float = Field(8.0, gt=0, description="expected returns per cell when cell_m is None")
+    min_cell_m: float = Field(0.05, gt=0.005)
+    max_cell_m: float = Field(0.5, gt=0.01)
     chunk_points: int = Field(2_000_000, ge=10_000)
     margin_m: float = Field(5.0, ge=0, description="grid margin around the thermal footprints")
     outlier_removal: bool = Field(False, description="open3d statistical outlier removal per chunk")
@@ -66,12 +71,23 @@ class Lidar(FlightStage):
         bounds = (float((centers[:, 0] - half).min()), float((centers[:, 1] - half).min()),
                   float((centers[:, 0] + half).max()), float((centers[:, 1] + half).max()))
         skipped: list[dict] = []
+        cell_m, density0 = self.config.cell_m, None
+        if cell_m is None:
+            density0 = estimate_density(iter_lidar_chunks(files, chunk_points=self.config.chunk_points,
+                                                          crs_override=crs, target_crs=crs, skipped=[]))
+            cell_m = float(np.clip(np.sqrt(self.config.returns_per_cell / max(density0, 1e-6)),
+                                   self.config.min_cell_m, self.config.max_cell_m))
         chunks = iter_lidar_chunks(files, chunk_points=self.config.chunk_points, crs_override=crs,
                                    target_crs=crs, skipped=skipped)
-        lr = rasterize_lidar(chunks, bounds, self.config.cell_m, crs=crs,
+        lr = rasterize_lidar(chunks, bounds, cell_m, crs=crs,
                              ground_classes=tuple(self.config.ground_classes),
                              water_classes=tuple(self.config.water_classes),
                              outliers=self.config.outlier_removal)
+        if skipped and len(skipped) == len(files):
+            # every file was unusable: say why, not "no return inside the footprint"
+            raise InputError("no usable LAS/LAZ file: " + "; ".join(f"{Path(s['file']).name}: {s['reason']}"
+                                                                     for s in skipped)[:400],
+                             path=Path(info["root"]) / "lidar", hint="the rank stage needs LiDAR intensity")
         if lr.n_points == 0:
             raise InputError("no LiDAR return inside the thermal frames' footprint", path=files[0],
                              hint="check the LiDAR CRS against flight.yaml's crs")
@@ -97,18 +113,30 @@ class Lidar(FlightStage):
                           ("void", void.astype(bool)), ("water_count", lr.water_count.values.astype(np.int32))):
             np.save(out_dir / f"{name}.npy", arr)
         n_pts = int(lr.n_points)
-        cell_area = self.config.cell_m ** 2
+        cell_area = cell_m ** 2
         occ = lr.count.values > 0
         density = float(lr.count.values[occ].mean() / cell_area) if occ.any() else 0.0
         grid = {"x0": g.x0, "y0": g.y0, "cell_m": g.cell_m, "shape": list(g.shape), "crs_wkt": info["crs_wkt"],
                 "dtm_source": lr.dtm_source}
         write_json(out_dir / "grid.json", grid)
-        stats = {"n_points": n_pts, "density_per_m2": density, "void_fraction": float(void.mean()),
+        stats = {"n_points": n_pts, "density_per_m2": density, "cell_m": cell_m, "density_first_chunk_per_m2": density0, "void_fraction": float(void.mean()),
                  "raw_empty_fraction": float((~occ).mean()), "files": [str(f) for f in files],
                  "bounds": list(bounds)}
         write_json(out_dir / "stats.json", stats)
-        return {"skipped": skipped, "summary": f"{n_pts} returns, {density:.0f}/m2, voids {void.mean():.1%}",
+        return {"skipped": skipped, "summary": f"{n_pts} returns, {density:.0f}/m2, cell {cell_m * 100:.1f} cm, "
+                                               f"voids {void.mean():.1%}",
                 "run_json": {"lidar": stats}}
+
+
+def estimate_density(chunks) -> float:
+    """Returns per m2 where the sensor saw something, from the first chunk: points over the
+    area of the 1 m cells they occupy (robust to strip shape and to voids)."""
+    for ch in chunks:
+        if len(ch.x) == 0:
+            continue
+        cells = np.unique(np.floor(ch.x).astype(np.int64) * 1_000_003 + np.floor(ch.y).astype(np.int64))
+        return float(len(ch.x) / max(len(cells), 1))
+    return 0.0
 
 
 RASTERS = ("dsm_m", "dtm_m", "intensity", "count", "void", "water_count")
