@@ -4,7 +4,7 @@
 ingest:
   max_pair_dt_s: 1.0
 lidar:
-  cell_m: 0.10            # holds ~15-20 returns at the paper's density (thermal GSD is 2.7 cm)
+  returns_per_cell: 8     # cell from the point density (~6 cm at the paper's 1900/m2; thermal GSD 2.7 cm)
 extrinsics:
   method: superpoint      # paper 3.2.2; sift/orb/akaze are the classical fallbacks
   model: homography

@@ -13,7 +13,7 @@ from levee_inspect.runner import Runner, RunSettings
 REPO = Path(__file__).resolve().parents[2]
 CHANGE = {
     "ingest": "max_pair_dt_s=0.5",
-    "lidar": "cell_m=0.2",
+    "lidar": "returns_per_cell=12",
     "extrinsics": "ratio=0.8",
     "enhance": "low_pct=1.0",
     "segment": "threshold=0.4",
