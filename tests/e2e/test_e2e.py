@@ -23,12 +23,11 @@ def li(*args, check=True):
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
+def tiny_run(tmp_path_factory, tiny_flight):
     if not WEIGHTS.is_file():
         pytest.skip("shipped DNA-Net weights missing (make train-dnanet)")
     root = tmp_path_factory.mktemp("e2e")
-    flight = root / "flight"
-    li("synth", Path(__file__).with_name("tiny_scene.yaml"), "--out", flight)
+    flight = tiny_flight
     out = root / "out"
     cache = root / "cache"
     r = li("run", flight, "-c", REPO / "configs" / "base.yaml", "--out", out, "--cache-dir", cache, "--no-progress")
