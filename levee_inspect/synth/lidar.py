@@ -61,21 +61,26 @@ def _rot_batch(roll, pitch, yaw):
 
 
 def simulate_lidar(world, flight, cfg, rng: np.random.Generator, keep_every: int = 1,
-                   scan_hz: float = 50.0, chunk_s: float = 0.5) -> dict:
+                   scan_hz: float = 50.0, chunk_s: float = 0.5, t_range: tuple[float, float] | None = None) -> dict:
+    """Points of the pulses fired in t_range (default the whole flight), sorted by time."""
     assert np.allclose(_rot_batch(np.array([3.0]), np.array([-2.0]), np.array([40.0]))[0], r_ned_body(3, -2, 40))
     pps = cfg.lidar_points_per_s
     dt_pulse = keep_every / pps
-    t_start, t_end = flight.t_s[0], flight.t_s[-1]
+    t_start, t_end = t_range if t_range is not None else (flight.t_s[0], flight.t_s[-1])
+    # pulses sit on a global grid of times so windows join without gaps or overlaps
+    t_start = flight.t_s[0] + np.ceil((t_start - flight.t_s[0]) / (keep_every / cfg.lidar_points_per_s)) * (keep_every / cfg.lidar_points_per_s)
     half = np.radians(FOV_DEG / 2)
     out = {k: [] for k in ("x", "y", "z", "intensity", "gps_time", "classification", "return_number",
                            "number_of_returns", "scan_angle")}
     t = t_start
     while t < t_end:
-        tt = np.arange(t, min(t + chunk_s, t_end), dt_pulse)
-        t += chunk_s
+        n_here = int(np.ceil((min(t + chunk_s, t_end) - t) / dt_pulse - 1e-9))
+        tt = t + np.arange(max(n_here, 0)) * dt_pulse
+        t = t + max(n_here, 0) * dt_pulse
+        if n_here <= 0:
+            break
         if tt.size == 0:
             continue
-        tt = tt + rng.uniform(0, dt_pulse, tt.size) * 0.0
         phase = np.mod(tt * scan_hz, 2.0)
         theta = half * np.where(phase < 1.0, 2 * phase - 1, 3 - 2 * phase)  # zig-zag across track
         xyz, roll, pitch, yaw = flight.true_state(tt)

@@ -110,8 +110,8 @@ class Levee:
         a, d = self.offset(x, y)
         g = self.slope_dz_dd(d)
         # d grows along e_c (the curve is too gentle to matter for shading)
-        n = np.stack([-g * self.e_c[0], -g * self.e_c[1], np.ones_like(g)], axis=-1)
-        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+        inv = 1.0 / np.sqrt(1.0 + g * g)
+        return np.stack([-g * self.e_c[0] * inv, -g * self.e_c[1] * inv, inv], axis=-1)
 
     def material(self, x, y):
         """uint8 material code of the bare terrain."""

@@ -98,28 +98,48 @@ _CTX: dict = {}
 
 
 def _thermal_job(k: int):
-    from levee_inspect.synth.thermal import render_thermal
+    """Render, write TIFF + both masks of thermal frame k; return (k, true camera pose)."""
+    from levee_inspect.synth.thermal import render_thermal, write_flir_tiff
 
     c = _CTX
-    fl, w, th = c["flight"], c["world"], c["th"]
+    fl, w, th, out = c["flight"], c["world"], c["th"], c["out"]
     rng = np.random.default_rng([c["seed"], 1, k])
     xyz, r, p, y = fl.true_state(fl.th_exposure_t_s[k])
     pose = CameraPose.from_pos(xyz[0], r[0], p[0], y[0], c["m_th"])
     speed = float(np.interp(fl.th_exposure_t_s[k], fl.t_s, fl.speed_mps))
-    temp_c, s = render_thermal(w, th, pose, rng, fpn=c["fpn"], speed_mps=speed, step=1)
+    temp_c, s = render_thermal(w, th, pose, rng, fpn=c["fpn"], speed_mps=speed, step=2)
     haz, cold = w.visible_masks(s, (th.height, th.width))
-    return k, temp_c, haz, cold, pose
+    name = c["th_names"][k]
+    ds, _ = _utc_str(fl.gps_week, fl.th_logged_t_s[k])
+    write_flir_tiff(out / "thermal" / name, temp_c, ds, emissivity=1.0)
+    cv2.imwrite(str(out / "truth" / "masks" / f"{name[:-4]}.png"), haz)
+    cv2.imwrite(str(out / "truth" / "cold_masks" / f"{name[:-4]}.png"), cold)
+    return k, pose
 
 
 def _rgb_job(j: int):
-    from levee_inspect.synth.rgb import render_rgb
+    """Render and write RGB frame j (JPEG + EXIF); the big image never leaves the worker."""
+    from levee_inspect.synth.rgb import render_rgb, write_rgb_jpeg
 
     c = _CTX
-    fl, w = c["flight"], c["world"]
+    fl, w, out = c["flight"], c["world"], c["out"]
     rng = np.random.default_rng([c["seed"], 2, j])
     xyz, r, p, y = fl.true_state(fl.rgb_t_s[j])
     pose = CameraPose.from_pos(xyz[0], r[0], p[0], y[0], c["m_rgb"])
-    return j, render_rgb(w, c["rgb"], pose, rng, grid_step=16)
+    bgr = render_rgb(w, c["rgb"], pose, rng, grid_step=16)
+    lat, lon = c["rgb_latlon"][j]
+    exif = _rgb_exif(fl.gps_week, fl.rgb_t_s[j], lat, lon, float(xyz[0, 2]))
+    write_rgb_jpeg(out / "rgb" / c["rgb_names"][j], bgr, exif, quality=90)
+    return j
+
+
+def _lidar_job(i: int):
+    from levee_inspect.synth.lidar import simulate_lidar
+
+    c = _CTX
+    t0, t1 = c["lidar_windows"][i]
+    return simulate_lidar(c["world"], c["flight"], c["cfg"], np.random.default_rng([c["seed"], 14, i]),
+                          keep_every=c["lidar_keep"], t_range=(t0, t1))
 
 
 def _map(fn, items, workers):
@@ -136,8 +156,8 @@ def _map(fn, items, workers):
 def write_flight(cfg, out_dir: str | Path, workers: int = 1, log=print) -> dict:
     from pyproj import Transformer
 
-    from levee_inspect.synth.lidar import simulate_lidar, write_laz_tiles
-    from levee_inspect.synth.thermal import make_fpn, write_flir_tiff
+    from levee_inspect.synth.lidar import write_laz_tiles
+    from levee_inspect.synth.thermal import make_fpn
     from levee_inspect.synth.world import World
 
     out = Path(out_dir)
@@ -154,7 +174,6 @@ def write_flight(cfg, out_dir: str | Path, workers: int = 1, log=print) -> dict:
     m_rgb = Mounting.from_dict(rig["rgb"].get("mounting"))
     to_wgs = Transformer.from_crs(cfg.crs, "EPSG:4326", always_xy=True)
     ox, oy = world.origin_xy
-    week = flight.gps_week
     timings["world_s"] = time.perf_counter() - t0
 
     # POS
@@ -166,32 +185,28 @@ def write_flight(cfg, out_dir: str | Path, workers: int = 1, log=print) -> dict:
         for i in range(len(pt)):
             f.write(f"{pt[i]:.3f},{lat[i]:.9f},{lon[i]:.9f},{pxyz[i, 2]:.3f},{pr[i]:.4f},{pp[i]:.4f},{py[i]:.4f}\n")
 
-    # thermal frames + masks
-    _CTX.clear()
-    _CTX.update(flight=flight, world=world, th=th, rgb=rgb, m_th=m_th, m_rgb=m_rgb, seed=cfg.seed,
-                fpn=make_fpn(np.random.default_rng([cfg.seed, 13]), (th.height, th.width), cfg.netd_mk))
+    # thermal frames + masks (workers write the files themselves)
     K = len(flight.th_exposure_t_s)
     th_names = [f"TIR_{k:04d}.tif" for k in range(K)]
     rgb_names = [f"RGB_{j:04d}.jpg" for j in range(len(flight.rgb_t_s))]
-    poses = {}
-    for k, temp_c, haz, cold, pose in _map(_thermal_job, list(range(K)), workers):
-        ds, sub = _utc_str(week, flight.th_logged_t_s[k])
-        write_flir_tiff(out / "thermal" / th_names[k], temp_c, ds, emissivity=1.0)
-        stem = th_names[k][:-4]
-        cv2.imwrite(str(out / "truth" / "masks" / f"{stem}.png"), haz)
-        cv2.imwrite(str(out / "truth" / "cold_masks" / f"{stem}.png"), cold)
-        poses[k] = pose
+    xyz_r, _, _, _ = flight.true_state(flight.rgb_t_s)
+    lon_r, lat_r = to_wgs.transform(xyz_r[:, 0] + ox, xyz_r[:, 1] + oy)
+    dur = flight.t_s[-1] - flight.t_s[0]
+    keep = max(1, int(round(cfg.lidar_points_per_s * dur / max(cfg.lidar_points_target, 1))))
+    n_win = max(1, min(64, int(np.ceil(dur / 10.0))))
+    edges = np.linspace(flight.t_s[0], flight.t_s[-1], n_win + 1)
+    _CTX.clear()
+    _CTX.update(flight=flight, world=world, th=th, rgb=rgb, m_th=m_th, m_rgb=m_rgb, seed=cfg.seed, cfg=cfg, out=out,
+                th_names=th_names, rgb_names=rgb_names, rgb_latlon=list(zip(lat_r, lon_r, strict=True)),
+                lidar_keep=keep, lidar_windows=list(zip(edges[:-1], edges[1:], strict=True)),
+                fpn=make_fpn(np.random.default_rng([cfg.seed, 13]), (th.height, th.width), cfg.netd_mk))
+    poses = dict(_map(_thermal_job, list(range(K)), workers))
     timings["thermal_s"] = time.perf_counter() - t1
 
     # RGB frames
     t2 = time.perf_counter()
-    xyz_r, _, _, _ = flight.true_state(flight.rgb_t_s)
-    lon_r, lat_r = to_wgs.transform(xyz_r[:, 0] + ox, xyz_r[:, 1] + oy)
-    from levee_inspect.synth.rgb import write_rgb_jpeg
-
-    for j, bgr in _map(_rgb_job, list(range(len(rgb_names))), workers):
-        exif = _rgb_exif(week, flight.rgb_t_s[j], lat_r[j], lon_r[j], xyz_r[j, 2] + m_rgb.lever_arm_m[2] * 0)
-        write_rgb_jpeg(out / "rgb" / rgb_names[j], bgr, exif, quality=90)
+    for _ in _map(_rgb_job, list(range(len(rgb_names))), workers):
+        pass
     timings["rgb_s"] = time.perf_counter() - t2
 
     # events
@@ -203,10 +218,10 @@ def write_flight(cfg, out_dir: str | Path, workers: int = 1, log=print) -> dict:
         for cam, name, t in rows:
             f.write(f"{cam},{name},{t:.4f}\n")
 
-    # LiDAR
+    # LiDAR: time windows simulated independently (own seeds), concatenated in time order
     t3 = time.perf_counter()
-    keep = max(1, int(round(cfg.lidar_points_per_s * (flight.t_s[-1] - flight.t_s[0]) / max(cfg.lidar_points_target, 1))))
-    pts = simulate_lidar(world, flight, cfg, np.random.default_rng([cfg.seed, 14]), keep_every=keep)
+    parts = list(_map(_lidar_job, list(range(n_win)), workers))
+    pts = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     tiles = write_laz_tiles(out / "lidar", pts, world.origin_xy, cfg.crs, cfg.date, cfg.lidar_tile_points)
     timings["lidar_s"] = time.perf_counter() - t3
 
