@@ -65,11 +65,18 @@ def measure_region(
     ring = ring_mask(rm, ring_inner_px, ring_width_px)
     t_ring = temp_c[ring]
     t_ring = t_ring[np.isfinite(t_ring)]
+    # the LiDAR intensity of the surroundings: wet ground is darker than the same ground dry,
+    # so Avg relative to the ring is robust to the material (road, grass, bare soil)
+    ring_cov = ring & (np.isfinite(intensity8) | void)
+    ring_vals = np.where(void[ring_cov], 0.0, np.nan_to_num(intensity8[ring_cov]))
+    ring_avg = float(ring_vals.mean()) if ring_vals.size else float("nan")
     mean_t = float(np.nanmean(t_in)) if t_in.size else float("nan")
     ring_t = float(np.median(t_ring)) if t_ring.size else float("nan")
     ys, xs = np.nonzero(rm)
     return {
         "avg_intensity": avg,
+        "ring_intensity": ring_avg,
+        "intensity_ratio": avg / ring_avg if math.isfinite(avg) and math.isfinite(ring_avg) and ring_avg > 1 else float("nan"),
         "void_fraction": void_frac,
         "lidar_coverage": float(n_cov / max(1, dm.sum())),
         "mean_temp_c": mean_t,
@@ -88,15 +95,20 @@ def score(ev: dict, rule: str, polarity: str = "cold", delta_t_ref_c: float = 3.
     """Urgency score, higher = more urgent.
 
     paper:    -Avg (ascending Avg = descending score)
-    evidence: water evidence (low Avg, voids) times thermal evidence (contrast in the
-              expected direction, relative to delta_t_ref_c), so a dry cold shadow and a
-              lukewarm puddle both rank below a cold wet seep.
+    evidence: water evidence (Avg darker than the ring of ground around the region, or
+              voids) times thermal evidence (contrast in the expected direction, relative
+              to delta_t_ref_c), so a dry cold shadow or a cold car on a dry road ranks
+              below a cold wet seep.
     """
     avg = ev["avg_intensity"]
     if rule == "paper":
         return -avg if math.isfinite(avg) else -255.0
     if rule == "evidence":
-        water = 1.0 - min(1.0, (avg if math.isfinite(avg) else avg_ref) / (2 * avg_ref))
+        ratio = ev.get("intensity_ratio", float("nan"))
+        if ratio is not None and math.isfinite(ratio):
+            water = min(1.0, max(0.0, 1.0 - ratio))
+        else:  # no surroundings to compare with: the absolute Avg against a typical dry ground
+            water = 1.0 - min(1.0, (avg if math.isfinite(avg) else avg_ref) / (2 * avg_ref))
         water = max(water, ev.get("void_fraction", 0.0))
         dt = ev.get("delta_t_c", float("nan"))
         dt = 0.0 if not math.isfinite(dt) else (-dt if polarity == "cold" else dt)

@@ -50,3 +50,16 @@ def test_evidence_rule_puts_cold_wet_above_lukewarm_wet_and_cold_dry():
     assert score(seep, "paper") == score(puddle, "paper") > score(shadow, "paper")
     # winter polarity: warm water is the evidence
     assert score(dict(seep, delta_t_c=5.0), "evidence", polarity="warm") == s["seep"]
+
+
+def test_intensity_relative_to_the_ring_separates_wet_from_dark_material():
+    temp, inten, void, labels = _scene()
+    r = regions_from_labels(labels)[0]
+    wet = inten.copy()
+    wet[30:40, 30:40] = 40.0  # darker than the 120 around it: wet ground
+    road = np.full_like(inten, 40.0)  # a dark road with a cold car on it: same Avg, nothing darker than around
+    ev_wet = measure_region(r, r, wet, void, temp, gsd_m=0.0268)
+    ev_road = measure_region(r, r, road, void, temp, gsd_m=0.0268)
+    assert math.isclose(ev_wet["avg_intensity"], ev_road["avg_intensity"])
+    assert math.isclose(ev_wet["intensity_ratio"], 40.0 / 120.0, rel_tol=1e-5)
+    assert score(ev_wet, "evidence") > 3 * score(ev_road, "evidence")
