@@ -190,9 +190,10 @@ def rasterize_lidar(
             from levee_inspect.io.lidar import remove_outliers
 
             keep &= remove_outliers(x, y, z)
-        c = np.floor((x - x0) / cell_m).astype(np.int64)
-        r = np.floor((y0 - y) / cell_m).astype(np.int64)
-        keep &= (c >= 0) & (c < cols) & (r >= 0) & (r < rows)
+        # closed grid: a point exactly on the east / south edge goes into the last cell
+        keep &= (x >= x0) & (x <= x0 + cols * cell_m) & (y <= y0) & (y >= y0 - rows * cell_m)
+        c = np.clip(np.floor((x - x0) / cell_m).astype(np.int64), 0, cols - 1)
+        r = np.clip(np.floor((y0 - y) / cell_m).astype(np.int64), 0, rows - 1)
         if not keep.any():
             continue
         flat = (r * cols + c)[keep]
