@@ -42,7 +42,8 @@ BACKBONES: dict[str, tuple[int, ...]] = {
 # Input normalisation: 8-bit enhanced thermal image (cold bright) x -> (x / 255 - mean) / std.
 # Fixed constants (not per-image statistics) so the network sees absolute contrast of the stretched
 # frame; mean/std are the grey-level ImageNet values the published code used per channel, averaged.
-NORMALISATION: dict[str, float] = {"scale": 1.0 / 255.0, "mean": 0.45, "std": 0.225}
+# input_scale: frames are resized by it before the network (see models.infer.forward_probs).
+NORMALISATION: dict[str, float] = {"scale": 1.0 / 255.0, "mean": 0.45, "std": 0.225, "input_scale": 1.0}
 
 
 def normalise(images: np.ndarray | torch.Tensor, norm: dict | None = None) -> torch.Tensor:

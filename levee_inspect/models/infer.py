@@ -9,6 +9,8 @@ SegmentRunner(weights, device="cpu", threads=None, bf16="auto", batch=4)
     predict(images: list of (H, W) uint8) -> list of (H, W) float32 probabilities of "cold region"
         (fused head). Same-size images are batched `batch` at a time; any size works.
     .arch, .normalisation, .metrics, .bf16 (the resolved flag)
+forward_probs(model, images same-size uint8 list, norm, bf16=False) -> list of (H, W) float32
+    the shared forward used by the runner and the training evaluation (handles norm["input_scale"])
 cpu_supports_bf16() -> bool
 default_weights_path() -> Path of the shipped levee_inspect/models/weights/dnanet_sim.pt
 
@@ -44,6 +46,33 @@ def cpu_supports_bf16() -> bool:
     return " avx512_bf16" in flags or " amx_bf16" in flags
 
 
+def forward_probs(model, images: list[np.ndarray], norm: dict, bf16: bool = False) -> list[np.ndarray]:
+    """Fused-head probabilities for same-size (H, W) uint8 images -> list of (H, W) float32 in [0, 1].
+
+    A checkpoint trained at norm["input_scale"] = s != 1 sees frames resized by s (INTER_AREA) and its
+    probabilities are resized back to (H, W) bilinearly, so callers always get full-size maps.
+    """
+    import cv2
+    import torch
+
+    from levee_inspect.models.dnanet import normalise
+
+    scale = float(norm.get("input_scale", 1.0))
+    h, w = images[0].shape
+    if scale != 1.0:
+        size = (max(int(round(w * scale)), 1), max(int(round(h * scale)), 1))
+        images = [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in images]
+    x = normalise(np.stack(images), norm).contiguous(memory_format=torch.channels_last)
+    with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(bf16)):
+        prob = torch.sigmoid(model(x)[-1].float())[:, 0].contiguous().numpy()
+    out = []
+    for p in prob:
+        if scale != 1.0:
+            p = cv2.resize(p, (w, h), interpolation=cv2.INTER_LINEAR)
+        out.append(np.clip(p, 0.0, 1.0).astype(np.float32, copy=False))
+    return out
+
+
 class SegmentRunner:
     """DNA-Net loaded once; predict() maps enhanced uint8 frames to cold-region probabilities."""
 
@@ -75,10 +104,6 @@ class SegmentRunner:
         self.batch = max(int(batch), 1)
 
     def predict(self, images: list[np.ndarray]) -> list[np.ndarray]:
-        import torch
-
-        from levee_inspect.models.dnanet import normalise
-
         imgs = [np.asarray(im) for im in images]
         for im in imgs:
             if im.ndim != 2 or im.dtype != np.uint8:
@@ -87,13 +112,10 @@ class SegmentRunner:
         by_size: dict[tuple[int, int], list[int]] = {}
         for k, im in enumerate(imgs):
             by_size.setdefault(im.shape, []).append(k)
-        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
-            for idxs in by_size.values():
-                for s in range(0, len(idxs), self.batch):
-                    chunk = idxs[s : s + self.batch]
-                    x = normalise(np.stack([imgs[k] for k in chunk]), self.normalisation)
-                    x = x.contiguous(memory_format=torch.channels_last)
-                    prob = torch.sigmoid(self.model(x)[-1].float())[:, 0].contiguous().numpy()
-                    for k, p in zip(chunk, prob, strict=True):
-                        out[k] = p.astype(np.float32, copy=False)
+        for idxs in by_size.values():
+            for s in range(0, len(idxs), self.batch):
+                chunk = idxs[s : s + self.batch]
+                probs = forward_probs(self.model, [imgs[k] for k in chunk], self.normalisation, self.bf16)
+                for k, p in zip(chunk, probs, strict=True):
+                    out[k] = p
         return out  # type: ignore[return-value]

@@ -9,10 +9,11 @@ SegDataset(root, split=None, role="train")          one (image, mask) per id, na
         50_50/{train,test}.txt, split/{train,test}.txt, {train,test}.txt.
     layout "sim": ROOT/images/<id>.tif uint16 FLIR radiometric TIFF, T_C = counts * scale + offset_c with
         scale/offset_c from the ImageDescription JSON {"radiometric": {"scale", "offset_c"}} (or top level),
-        else 0.04 / -273.15; ROOT/masks/<id>.png 0/255; ROOT/split/{train,test}.txt.
+        else 0.04 / -273.15; ROOT/masks/<id>.png 0/255; ROOT/split/{train,test}.txt; optional
+        ROOT/samples.csv (id, season | polarity): winter samples are enhanced with polarity "warm".
     ds.ids, len(ds), ds.load_raw(i) -> (raw, mask (H, W) bool)  raw: (H, W) uint8 (sirst) or float32 deg C (sim)
     ds.load(i) -> (image (H, W) uint8 enhanced, mask (H, W) bool)   sim frames use the pipeline default
-        enhancement (imaging.enhance: percentile limits, polarity cold).
+        enhancement (imaging.enhance: percentile limits; polarity cold, or warm for winter samples).
 read_radiometric_tiff(path) -> (H, W) float32 deg C
 resolve_split(root, split, role) -> Path
 AugmentConfig, Augmenter(ds, cfg, seed)   random scale, pad/crop, flips, thermal contrast jitter ->
@@ -111,6 +112,31 @@ class SegDataset:
         for i in self.ids:
             self._image_path(i)  # fail early and by name on a missing file
             self._mask_path(i)
+        self.polarity = self._read_polarities()
+
+    def _read_polarities(self) -> dict[str, str]:
+        """id -> "cold" | "warm" from ROOT/samples.csv (column polarity, or season: winter -> warm).
+
+        Hazards are colder than their surroundings in summer but warmer in winter (groundwater under
+        frozen ground); the pipeline sets the polarity per flight, the simulator records it per sample.
+        """
+        import csv
+
+        path = self.root / "samples.csv"
+        if self.layout != "sim" or not path.is_file():
+            return {}
+        out = {}
+        with open(path, newline="") as fh:
+            for row in csv.DictReader(fh):
+                pol = (row.get("polarity") or "").strip()
+                if pol not in ("cold", "warm"):
+                    pol = "warm" if (row.get("season") or "").strip() == "winter" else "cold"
+                if row.get("id"):
+                    out[row["id"].strip()] = pol
+        return out
+
+    def polarity_of(self, index: int) -> str:
+        return self.polarity.get(self.ids[index], "cold")
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -144,14 +170,16 @@ class SegDataset:
 
     def load(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         raw, mask = self.load_raw(index)
-        return to_uint8(raw), mask
+        return to_uint8(raw, polarity=self.polarity_of(index)), mask
 
 
-def to_uint8(raw: np.ndarray, low_pct: float = DEFAULT_LOW_PCT, high_pct: float = DEFAULT_HIGH_PCT) -> np.ndarray:
-    """uint8 passes through; float deg C gets the pipeline enhancement (percentile, polarity cold)."""
+def to_uint8(
+    raw: np.ndarray, low_pct: float = DEFAULT_LOW_PCT, high_pct: float = DEFAULT_HIGH_PCT, polarity: str = "cold"
+) -> np.ndarray:
+    """uint8 passes through; float deg C gets the pipeline enhancement (percentile limits, polarity)."""
     if raw.dtype == np.uint8:
         return raw
-    return enhance(raw, method="percentile", polarity="cold", low_pct=low_pct, high_pct=high_pct)
+    return enhance(raw, method="percentile", polarity=polarity, low_pct=low_pct, high_pct=high_pct)
 
 
 @dataclass
@@ -166,6 +194,7 @@ class AugmentConfig:
     contrast_jitter: float = 0.5
     low_pct_range: tuple[float, float] = (0.0, 3.0)
     high_pct_range: tuple[float, float] = (97.0, 100.0)
+    base_scale: float = 1.0  # multiplies the random scale (training at a reduced input_scale)
 
     def __post_init__(self):
         if self.crop_size < 16 or not (0 < self.scale_min <= self.scale_max):
@@ -196,10 +225,11 @@ class Augmenter:
         raw, mask = self._raw(i)
         jitter = rng.random() < cfg.contrast_jitter
         if raw.dtype != np.uint8:
+            pol = self.ds.polarity_of(i)
             if jitter:
-                img = to_uint8(raw, rng.uniform(*cfg.low_pct_range), rng.uniform(*cfg.high_pct_range))
+                img = to_uint8(raw, rng.uniform(*cfg.low_pct_range), rng.uniform(*cfg.high_pct_range), pol)
             else:
-                img = to_uint8(raw)
+                img = to_uint8(raw, polarity=pol)
         else:
             img = raw
             if jitter:
@@ -208,7 +238,7 @@ class Augmenter:
                 gamma = rng.uniform(0.8, 1.25)
                 x = np.clip((img.astype(np.float32) / 255.0) ** gamma * 255.0 * gain + bias, 0, 255)
                 img = np.rint(x).astype(np.uint8)
-        s = rng.uniform(cfg.scale_min, cfg.scale_max)
+        s = rng.uniform(cfg.scale_min, cfg.scale_max) * cfg.base_scale
         h, w = img.shape
         nh, nw = max(int(round(h * s)), 1), max(int(round(w * s)), 1)
         img = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_LINEAR)

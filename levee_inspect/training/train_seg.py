@@ -8,7 +8,7 @@ train(cfg, data_dir, out_dir, split=None, eval_split=None, resume=False, progres
     Writes OUT/last.pt (resumable: + epoch, optimizer, scheduler), OUT/best.pt (model only, best held-out
     IoU, or the last epoch without an eval split), OUT/log.jsonl (one JSON per epoch), OUT/config.yaml.
     Returns {"epochs_done", "best": metrics, "last": metrics, "seconds"}.
-evaluate(model, ds, norm, batch=1, bf16=False, threshold=0.5) -> metrics dict (training.metrics.SegMetrics)
+evaluate(model, ds, norm, bf16=False, threshold=0.5) -> metrics dict (training.metrics.SegMetrics)
 predict_probs(model, images uint8 list, norm, bf16=False) -> list of (H, W) float32 in [0, 1]
 
 Epoch e draws its shuffling and augmentation from numpy default_rng([seed, e]) and torch seed
@@ -52,6 +52,9 @@ class TrainingConfig(BaseModel):
     threads: int = Field(2, ge=1)
     bf16: bool = False
     eval_every: int = Field(1, ge=1)
+    # Frames are resized by input_scale for training and inference (stored in the checkpoint's
+    # normalisation; the runner resizes back): large cold regions do not need full resolution.
+    input_scale: float = Field(1.0, gt=0, le=1)
     max_minutes: float | None = Field(None, gt=0)  # stop cleanly after this much wall time
     steps_per_epoch: int | None = Field(None, ge=1)  # None: one pass over the training split
 
@@ -111,17 +114,10 @@ def arch_of(cfg: SegTrainConfig) -> dict:
 
 def predict_probs(model, images: list[np.ndarray], norm: dict, bf16: bool = False) -> list[np.ndarray]:
     """Fused-head probabilities for (H, W) uint8 images, one at a time (sizes may differ)."""
-    import torch
-
-    from levee_inspect.models.dnanet import normalise
+    from levee_inspect.models.infer import forward_probs
 
     model.eval()
-    outs = []
-    with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-        for img in images:
-            logits = model(normalise(img, norm))[-1]
-            outs.append(torch.sigmoid(logits.float())[0, 0].numpy())
-    return outs
+    return [forward_probs(model, [img], norm, bf16)[0] for img in images]
 
 
 def evaluate(model, ds, norm: dict, bf16: bool = False, threshold: float = 0.5) -> dict:
@@ -173,7 +169,7 @@ def train(
         train_ds,
         AugmentConfig(
             crop_size=tc.crop_size, scale_min=tc.scale_min, scale_max=tc.scale_max, hflip=tc.hflip,
-            vflip=tc.vflip, contrast_jitter=tc.contrast_jitter,
+            vflip=tc.vflip, contrast_jitter=tc.contrast_jitter, base_scale=tc.input_scale,
         ),
     )
     arch = arch_of(cfg)
@@ -183,6 +179,7 @@ def train(
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=tc.epochs, eta_min=tc.min_lr)
     train_config = {**cfg.model_dump(), "data": str(data_dir), "split": str(train_ds.split_file),
                     "eval_split": str(eval_ds.split_file) if eval_ds else None}
+    norm = {**NORMALISATION, "input_scale": tc.input_scale}
     start_epoch, best_metrics, best_iou = 0, {}, -1.0
     last_path = out / "last.pt"
     if resume:
@@ -217,7 +214,7 @@ def train(
         for s in bar:
             idx = order[s * tc.batch_size : (s + 1) * tc.batch_size]
             pairs = [aug.sample(int(i), rng) for i in idx]
-            x = normalise(np.stack([p[0] for p in pairs]), NORMALISATION).contiguous(memory_format=torch.channels_last)
+            x = normalise(np.stack([p[0] for p in pairs]), norm).contiguous(memory_format=torch.channels_last)
             y = torch.from_numpy(np.stack([p[1] for p in pairs]))[:, None].float()
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
                 outs = model(x)
@@ -233,13 +230,13 @@ def train(
         done = epoch + 1 == tc.epochs
         over_time = tc.max_minutes is not None and (time.time() - t0) / 60.0 >= tc.max_minutes
         if eval_ds is not None and ((epoch + 1) % tc.eval_every == 0 or done or over_time):
-            last_metrics = evaluate(model, eval_ds, NORMALISATION, bf16=tc.bf16)
+            last_metrics = evaluate(model, eval_ds, norm, bf16=tc.bf16)
             rec["eval"] = last_metrics
             if last_metrics["iou"] > best_iou:
                 best_iou, best_metrics = last_metrics["iou"], last_metrics
                 save_checkpoint(out / "best.pt", {
                     "state_dict": model.state_dict(), "arch": arch, "train_config": train_config,
-                    "metrics": best_metrics, "normalisation": dict(NORMALISATION), "epoch": epoch + 1,
+                    "metrics": best_metrics, "normalisation": dict(norm), "epoch": epoch + 1,
                 })
         with open(out / "log.jsonl", "a") as fh:
             fh.write(json.dumps(rec) + "\n")
@@ -247,13 +244,13 @@ def train(
             tqdm.write(json.dumps(rec))
         save_checkpoint(last_path, {
             "state_dict": model.state_dict(), "arch": arch, "train_config": train_config,
-            "metrics": last_metrics, "normalisation": dict(NORMALISATION), "epoch": epoch + 1,
+            "metrics": last_metrics, "normalisation": dict(norm), "epoch": epoch + 1,
             "optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "best_metrics": best_metrics,
         })
         if eval_ds is None:
             save_checkpoint(out / "best.pt", {
                 "state_dict": model.state_dict(), "arch": arch, "train_config": train_config,
-                "metrics": {}, "normalisation": dict(NORMALISATION), "epoch": epoch + 1,
+                "metrics": {}, "normalisation": dict(norm), "epoch": epoch + 1,
             })
         if over_time:
             break

@@ -17,7 +17,8 @@ TINY = dict(nb_filter=(2, 4, 4, 8, 8), num_blocks=(1, 1, 1, 1))
 @pytest.mark.parametrize("hw", [(32, 32), (37, 50), (17, 16), (512, 640)])
 def test_any_input_size_returns_input_size(hw):
     torch.manual_seed(0)
-    net = DNANet(**TINY).eval()
+    # the thermal frame size runs at the narrowest widths to stay fast
+    net = DNANet(**(TINY if hw[0] < 100 else dict(nb_filter=(1, 2, 2, 2, 2), num_blocks=(1, 1, 1, 1)))).eval()
     with torch.inference_mode():
         outs = net(torch.randn(1, 1, *hw))
     # deep supervision: heads on L^{0,1}, L^{0,2}, L^{0,3} and the fused map
@@ -40,7 +41,7 @@ def test_without_deep_supervision_and_levels():
 def test_padding_does_not_leak_into_output_size_or_batch():
     torch.manual_seed(1)
     net = DNANet(**TINY).eval()
-    x = torch.randn(2, 1, 40, 24)
+    x = torch.randn(2, 1, 20, 24)
     with torch.inference_mode():
         both = net(x)[-1]
         one = net(x[1:])[-1]
@@ -107,8 +108,8 @@ def test_normalise():
 
 
 def test_gradients_reach_every_parameter():
-    net = DNANet(nb_filter=(2, 4, 4), num_blocks=(1, 1))
-    loss = sum(o.mean() for o in net(torch.randn(2, 1, 16, 16)))
+    net = DNANet(nb_filter=(2, 2, 2), num_blocks=(1, 1))
+    loss = sum(o.mean() for o in net(torch.randn(1, 1, 8, 8)))
     loss.backward()
     missing = [n for n, p in net.named_parameters() if p.grad is None]
     assert missing == []

@@ -36,3 +36,21 @@ def test_bf16_close_to_fp32(tmp_path):
     p16 = SegmentRunner(path, bf16=True).predict([img])[0]
     assert np.abs(p32 - p16).max() < 0.05
     assert isinstance(cpu_supports_bf16(), bool)
+
+
+def test_input_scale_runs_reduced_and_returns_full_size(tmp_path):
+    import cv2
+
+    path, net = _weights(tmp_path)
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    ck = load_checkpoint(path)
+    ck["normalisation"]["input_scale"] = 0.5
+    img = np.random.default_rng(2).integers(0, 256, (40, 64), dtype=np.uint8)
+    (p,) = SegmentRunner(ck, bf16=False).predict([img])
+    assert p.shape == (40, 64)
+    net.eval()
+    small = cv2.resize(img, (32, 20), interpolation=cv2.INTER_AREA)
+    with torch.inference_mode():
+        ref = torch.sigmoid(net(normalise(small))[-1])[0, 0].numpy()
+    np.testing.assert_allclose(cv2.resize(p, (32, 20), interpolation=cv2.INTER_AREA), ref, atol=0.05)

@@ -1,0 +1,147 @@
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tifffile
+from PIL import Image
+
+from levee_inspect.errors import ConfigError, FrameSkip, InputError
+from levee_inspect.training.seg_data import AugmentConfig, Augmenter, SegDataset, read_radiometric_tiff
+from levee_inspect.training.train_seg import load_train_config, train
+
+SIRST = Path(__file__).resolve().parents[3] / ".." / "shared" / "datasets" / "nuaa_sirst_v1"
+
+
+def _sim_dataset(root: Path, n=6, h=40, w=48, seed=0, scale=0.04, offset_c=-273.15):
+    """Simulator layout: uint16 radiometric TIFF, 0/255 mask PNG, split/train.txt, split/test.txt."""
+    rng = np.random.default_rng(seed)
+    for d in ("images", "masks", "split"):
+        (root / d).mkdir(parents=True, exist_ok=True)
+    ids = []
+    yy, xx = np.mgrid[:h, :w]
+    for k in range(n):
+        temp_c = (22.0 + rng.normal(0, 0.3, (h, w))).astype(np.float32)
+        cy, cx = rng.integers(8, h - 8), rng.integers(8, w - 8)
+        mask = (yy - cy) ** 2 + (xx - cx) ** 2 <= 16
+        temp_c[mask] -= 4.0  # a cold puddle
+        counts = np.round((temp_c - offset_c) / scale).astype(np.uint16)
+        desc = json.dumps({"radiometric": {"scale": scale, "offset_c": offset_c}})
+        tifffile.imwrite(root / "images" / f"s{k:03d}.tif", counts, description=desc)
+        Image.fromarray(mask.astype(np.uint8) * 255).save(root / "masks" / f"s{k:03d}.png")
+        ids.append(f"s{k:03d}")
+    (root / "split" / "train.txt").write_text("\n".join(ids[: n - 2]) + "\n")
+    (root / "split" / "test.txt").write_text("\n".join(ids[n - 2 :]) + "\n")
+    return ids
+
+
+def test_sim_layout_reads_radiometry_and_enhances_cold_bright(tmp_path):
+    _sim_dataset(tmp_path, scale=0.01, offset_c=-100.0)
+    ds = SegDataset(tmp_path, role="train")
+    assert ds.layout == "sim" and len(ds) == 4
+    raw, mask = ds.load_raw(0)
+    assert raw.dtype == np.float32 and abs(float(np.median(raw)) - 22.0) < 0.2
+    img, mask = ds.load(0)
+    assert img.dtype == np.uint8 and img[mask].mean() > img[~mask].mean() + 100  # cold is bright
+    assert SegDataset(tmp_path, role="test").ids == ["s004", "s005"]
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(InputError):
+        SegDataset(tmp_path)
+    _sim_dataset(tmp_path)
+    (tmp_path / "split" / "bad.txt").write_text("s000\nmissing_id\n")
+    with pytest.raises(InputError, match="missing_id"):
+        SegDataset(tmp_path, split="split/bad.txt")
+    tifffile.imwrite(tmp_path / "f.tif", np.zeros((4, 4), np.float32))
+    with pytest.raises(FrameSkip):
+        read_radiometric_tiff(tmp_path / "f.tif")
+
+
+def test_augmenter_crops_flips_and_keeps_mask_aligned(tmp_path):
+    _sim_dataset(tmp_path)
+    aug = Augmenter(SegDataset(tmp_path), AugmentConfig(crop_size=64, scale_min=0.9, scale_max=1.6))
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        img, m = aug.sample(0, rng)
+        assert img.shape == (64, 64) and m.shape == (64, 64) and img.dtype == np.uint8
+        if m.any():
+            assert img[m].mean() > img[~m].mean() + 50
+
+
+def test_config_unknown_keys_are_errors(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("model: {nb_filter: [4, 8]}\ntraining: {epochs: 2, lr_typo: 0.1}\n")
+    with pytest.raises(ConfigError, match="lr_typo"):
+        load_train_config(p)
+    p.write_text("optimiser: sgd\n")
+    with pytest.raises(ConfigError):
+        load_train_config(p)
+    cfg = load_train_config(None)
+    assert cfg.training.epochs == 1500 and cfg.model.nb_filter == [16, 32, 64, 128, 256]
+
+
+def test_two_step_training_reduces_loss_and_resumes(tmp_path):
+    import torch
+
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=6)
+    cfg = load_train_config(None, {
+        "model": {"nb_filter": [4, 8, 8], "num_blocks": [1, 1]},
+        "training": {"epochs": 2, "batch_size": 4, "crop_size": 32, "threads": 1, "lr": 0.05,
+                     "steps_per_epoch": 1, "scale_min": 1.0, "scale_max": 1.0, "contrast_jitter": 0.0},
+    })
+    out = tmp_path / "run"
+    res = train(cfg, data, out, progress=False)
+    assert res["epochs_done"] == 2
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert len(log) == 2 and log[1]["loss"] < log[0]["loss"]
+    assert 0.0 <= log[1]["eval"]["iou"] <= 1.0 and log[1]["eval"]["n_images"] == 2
+    last = load_checkpoint(out / "last.pt")
+    assert last["epoch"] == 2 and last["arch"]["nb_filter"] == [4, 8, 8]
+    assert set(load_checkpoint(out / "best.pt")) >= {"state_dict", "arch", "train_config", "metrics", "normalisation"}
+    # resume: continues at epoch 3 from the saved weights instead of starting over
+    cfg3 = cfg.model_copy(update={"training": cfg.training.model_copy(update={"epochs": 3})})
+    res3 = train(cfg3, data, out, resume=True, progress=False)
+    assert res3["epochs_done"] == 3
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in log] == [1, 2, 3]
+    assert log[2]["loss"] < log[0]["loss"]
+    resumed = load_checkpoint(out / "last.pt")
+    assert resumed["epoch"] == 3
+    assert any(not torch.equal(resumed["state_dict"][k], last["state_dict"][k]) for k in last["state_dict"])
+    bad = cfg.model_copy(update={"model": cfg.model.model_copy(update={"nb_filter": [2, 4, 4]})})
+    with pytest.raises(ConfigError):
+        train(bad, data, out, resume=True, progress=False)
+
+
+@pytest.mark.shared
+def test_nuaa_sirst_layout_and_misc111_correction():
+    if not SIRST.is_dir():
+        pytest.skip("shared datasets not present")
+    ds = SegDataset(SIRST, role="test")  # idx_427/test.txt
+    assert len(ds) == 86 and ds.layout == "sirst"
+    i = ds.ids.index("Misc_111")
+    img, mask = ds.load(i)
+    assert img.shape == mask.shape == (220, 325)  # the v2 corrected mask, not the 592x400 v1 one
+    assert mask.any() and img.dtype == np.uint8
+    assert len(SegDataset(SIRST, role="train")) == 341
+
+
+def test_winter_samples_use_warm_polarity(tmp_path):
+    ids = _sim_dataset(tmp_path, n=4)
+    # make s001 a winter sample whose hazard is WARM, as the simulator renders groundwater under frost
+    import cv2
+
+    m = cv2.imread(str(tmp_path / "masks" / "s001.png"), 0) > 0
+    temp_c = np.full(m.shape, -5.0, np.float32)
+    temp_c[m] = 4.5
+    tifffile.imwrite(tmp_path / "images" / "s001.tif", np.round((temp_c + 273.15) / 0.04).astype(np.uint16))
+    (tmp_path / "samples.csv").write_text("id,season\n" + "".join(f"{i},{'winter' if i == 's001' else 'summer'}\n" for i in ids))
+    ds = SegDataset(tmp_path, role="train")
+    assert ds.polarity_of(1) == "warm" and ds.polarity_of(0) == "cold"
+    for k in (0, 1):
+        img, mask = ds.load(k)
+        assert img[mask].mean() > img[~mask].mean() + 100  # the target is bright either way
