@@ -219,6 +219,8 @@ def rasterize_lidar(
         w = np.isin(ck, wcls)
         if w.any():
             wcount[uniq] += np.bincount(inv[w], minlength=m).astype(np.int32)
+        # release the chunk before the iterator builds the next one (bounded memory)
+        del ch, x, y, z, keep, flat, zk, ik, ck, uniq, inv, g, w, c, r
 
     shape = (rows, cols)
     empty = count == 0

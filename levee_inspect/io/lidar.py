@@ -222,6 +222,8 @@ def iter_lidar_chunks(
                     number_of_returns=np.asarray(pts.number_of_returns, dtype=np.uint8),
                     file=str(path),
                 )
+                # drop this chunk before laspy decodes the next one: one chunk alive, not two
+                del x, y, z, inten, gps, pts
 
 
 def remove_outliers(
