@@ -204,3 +204,20 @@ def test_wgs84_round_trip():
     assert 128.9 < lon[0] < 129.1 and 36.0 < lat[0] < 36.2
     back = from_wgs84("EPSG:32652", lon, lat, h)
     np.testing.assert_allclose(back, xyz, atol=1e-6)
+
+
+def test_open3d_outlier_removal():
+    from levee_inspect.io.lidar import remove_outliers
+
+    rng = np.random.default_rng(2)
+    n = 3000
+    x = E0 + rng.uniform(0, 10, n)
+    y = N0 + rng.uniform(0, 10, n)
+    z = rng.normal(0, 0.02, n)
+    z[:5] = 40.0  # birds / multipath spikes
+    keep = remove_outliers(x, y, z)
+    assert not keep[:5].any() and keep[5:].mean() > 0.95
+    r = rasterize_lidar(
+        [chunk(x, y, z, np.full(n, 0.5), np.ones(n))], (E0, N0, E0 + 10, N0 + 10), 1.0, outliers=True
+    )
+    assert np.nanmax(r.dsm_m.values) < 1.0

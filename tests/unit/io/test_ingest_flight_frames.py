@@ -158,3 +158,15 @@ def test_info_command_on_flight_and_files(tiny_flight):
     assert "empty.tif" in objs[3]["error"] and "\n" not in objs[3]["error"]
     ok = subprocess.run(cmd[:-1], capture_output=True, text=True, timeout=120)
     assert ok.returncode == 0
+
+
+def test_altitude_above_dsm(tiny_flight):
+    from levee_inspect.geometry.rasters import Raster
+
+    fl = load_flight(tiny_flight["root"])
+    tr = Trajectory.from_csv(fl.pos_path, fl.crs)
+    x0, y0 = tr.xyz_w[:, 0].min() - 50, tr.xyz_w[:, 1].max() + 50
+    dsm = Raster(np.full((300, 200), 100.0, np.float32), float(x0), float(y0), 1.0)
+    rows, _ = build_frame_table(fl, tr, read_triggers(fl.triggers_path), dsm=dsm)
+    # IMU at 130 m, thermal camera 0.10 m below it, ground at 100 m
+    assert all(r["alt_agl_m"] == pytest.approx(29.9, abs=1e-6) for r in rows)
