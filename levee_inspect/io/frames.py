@@ -58,7 +58,7 @@ def build_frame_table(
     triggers: list of levee_inspect.io.events.Trigger; dsm: optional Raster (heights, metres) for
     alt_agl_m. Returns (rows sorted by t_tir_s, skipped)."""
     from levee_inspect.io.events import Trigger
-    from levee_inspect.io.thermal import detect_thermal_kind
+    from levee_inspect.io.thermal import check_thermal
 
     if rgb_time_source not in ("trigger", "exif"):
         raise ValueError(f"rgb_time_source must be 'trigger' or 'exif', got {rgb_time_source!r}")
@@ -140,7 +140,7 @@ def build_frame_table(
                 dup_of = prev_thermal[0]
             prev_thermal = (name, fhash)
         try:
-            kind = detect_thermal_kind(p) if check_files else None
+            kind = check_thermal(p) if check_files else None
             xyz, roll, pitch, yaw, vel = trajectory.pose_at(trig.gps_time_s)
         except FrameSkip as exc:
             skipped.append({"file": str(p), "camera": "thermal", "reason": _reason(exc)})

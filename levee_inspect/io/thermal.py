@@ -5,6 +5,8 @@ Public API
 read_thermal(path, tiff_scale=0.04, tiff_offset_c=-273.15, emissivity=None, reflected_temp_c=None)
     -> ThermalFrame(temp_c: (H, W) float32 deg C, meta: dict)
 detect_thermal_kind(path) -> str   one of KINDS, without decoding pixels
+check_thermal(path) -> str         the kind, after cheap structural checks (TIFF dtype and strip
+                                   extents, JPEG end marker); FrameSkip if the file cannot be read
 KINDS                              ("flir_rjpeg", "dji_rjpeg", "tiff", "jpeg_8bit")
 
 meta keys: kind, camera_model, capture_time (ISO 8601 string or None), width, height,
@@ -140,6 +142,38 @@ def detect_thermal_kind(path: str | Path) -> str:
     path = Path(path)
     data = _read_bytes(path)
     return _detect(path, data)[0]
+
+
+def check_thermal(path: str | Path) -> str:
+    """detect_thermal_kind plus the checks that need no pixel decoding: a TIFF must be 2-D uint16
+    with all its strips / tiles inside the file, a JPEG must end with its EOI marker. Used by the
+    frame table so that an unreadable frame is skipped (with its reason) at ingest."""
+    import tifffile
+
+    path = Path(path)
+    data = _read_bytes(path)
+    kind = _detect(path, data)[0]
+    if kind == "tiff":
+        try:
+            with tifffile.TiffFile(io.BytesIO(data)) as tf:
+                page = tf.pages[0]
+                dtype, shape = page.dtype, page.shape
+                ends = [o + n for o, n in zip(page.dataoffsets, page.databytecounts, strict=False)]
+        except Exception as exc:  # noqa: BLE001
+            raise FrameSkip(f"corrupt or truncated TIFF ({type(exc).__name__}: {exc})", path=path) from exc
+        if dtype != np.uint16:
+            raise FrameSkip(
+                f"radiometric TIFF must be uint16 counts, got {dtype}",
+                path=path,
+                hint="FLIR 16-bit TIFF: T_C = counts * 0.04 - 273.15",
+            )
+        if len([d for d in shape if d > 1]) != 2:
+            raise FrameSkip(f"radiometric TIFF must be single-band 2-D, got shape {shape}", path=path)
+        if not ends or max(ends) > len(data):
+            raise FrameSkip("truncated TIFF (image data runs past the end of the file)", path=path)
+    elif data.rstrip(b"\x00")[-2:] != b"\xff\xd9":
+        raise FrameSkip("truncated JPEG (no end-of-image marker)", path=path)
+    return kind
 
 
 def _read_bytes(path: Path) -> bytes:

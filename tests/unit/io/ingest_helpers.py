@@ -136,6 +136,11 @@ def tiny_flight(tmp_path) -> dict:
     trig.append("thermal,lonely.tif,1029.5")  # nearest RGB 1.55 s away
     (root / "thermal" / "empty.tif").write_bytes(b"")
     trig.append("thermal,empty.tif,1011.0")
+    write_tiff(root / "thermal" / "float.tif", counts.astype(np.float32))
+    trig.append("thermal,float.tif,1013.0")
+    cut = write_tiff(root / "thermal" / "cut.tif", counts)
+    cut.write_bytes(cut.read_bytes()[:300])
+    trig.append("thermal,cut.tif,1015.0")
     (root / "events" / "triggers.csv").write_text("\n".join(trig) + "\n")
     return {
         "root": root,
@@ -146,6 +151,8 @@ def tiny_flight(tmp_path) -> dict:
             "late.tif": "outside the POS",
             "lonely.tif": "no RGB partner",
             "empty.tif": "empty file",
+            "float.tif": "must be uint16",
+            "cut.tif": "truncated TIFF",
         },
     }
 

@@ -32,7 +32,7 @@ def test_load_flight_and_overrides(tiny_flight):
     assert fl.rgb_cam.pixel_size_m == pytest.approx(243.75e-6)
     assert fl.rgb_cam.focal_m == pytest.approx(0.016)
     assert fl.rgb_mount.lever_arm_m == (0.0, 0.0, 0.12)
-    assert len(fl.thermal_files) == 14 + 4 and len(fl.rgb_files) == 14
+    assert len(fl.thermal_files) == 14 + 6 and len(fl.rgb_files) == 14
     assert fl.thermal_format == "flir_tiff"
 
 
@@ -149,7 +149,7 @@ def test_info_command_on_flight_and_files(tiny_flight):
     assert res.returncode == 1, res.stderr
     objs = [json.loads(line) for line in res.stdout.strip().splitlines()]
     assert [o["kind"] for o in objs] == ["flight", "tiff", "rgb", "error"]
-    assert objs[0]["n_pairs"] == 14 and objs[0]["n_skipped_thermal"] == 5
+    assert objs[0]["n_pairs"] == 14 and objs[0]["n_skipped_thermal"] == 7
     assert objs[1]["t_median_c"] == pytest.approx(7328 * 0.04 - 273.15, abs=1e-3)
     assert set(("t_min_c", "t_median_c", "t_max_c", "path")) <= set(objs[1])
     assert (objs[2]["width"], objs[2]["height"]) == (96, 64) and objs[2]["capture_time"].startswith(
