@@ -17,7 +17,8 @@ Row (JSON-serialisable; lists for arrays):
 Skip record: {file, camera ("thermal" | "rgb"), reason}.
 
 Rules: a thermal file is used only if it is not byte-identical to the previous thermal frame in
-trigger order (a NUC-frozen camera repeats its last frame; skipped with that reason), has a trigger, can be read (header check), has a POS pose
+trigger order (a NUC-frozen camera repeats its last frame; skipped with that reason), has a trigger,
+passes thermal.check_thermal (empty, wrong dtype, truncated; no pixel decoding), has a POS pose
 at its trigger time (inside the trajectory, not in a gap) and an RGB partner. The partner is the
 usable RGB frame nearest in trigger time, within max_pair_dt_s. Frames in = rows + skipped: every
 thermal file on disk, every trigger naming a missing file, and every RGB file left without a
