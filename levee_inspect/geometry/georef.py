@@ -4,8 +4,9 @@ Public API
 ----------
 pixel_to_world(cam, pose, uv (N, 2), dsm: Raster, step_m=None, n_bisect=40) -> (N, 3) float64
     World points where each pixel's ray first meets the DSM; NaN rows where it meets nothing.
-world_to_pixel(cam, pose, xyz (N, 3)) -> (uv (N, 2) float64, visible (N,) bool)
-    visible = in front of the camera and inside the image (pixel centres -0.5 .. W-0.5).
+world_to_pixel(cam, pose, xyz (N, 3), dsm=None) -> (uv (N, 2) float64, visible (N,) bool)
+    visible = in front of the camera and inside the image (pixel centres -0.5 .. W-0.5), and,
+    with a dsm, not hidden behind the surface (the ray from the camera meets nothing first).
 render_raster_in_frame(cam, pose, raster_values: Raster, dsm: Raster, out_shape=None,
                        method="fixed_point") -> (H, W) float32
     What a raster (e.g. LiDAR intensity_mean) looks like from the camera.
@@ -121,9 +122,16 @@ def pixel_to_world(cam, pose, uv, dsm, step_m: float | None = None, n_bisect: in
     return _march(o, d, dsm, step_m, n_bisect)
 
 
-def world_to_pixel(cam, pose, xyz) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) world -> ((N, 2) pixels (u, v), (N,) visible: in front and inside the image)."""
-    pc = pose.world_to_cam(np.asarray(xyz, dtype=np.float64).reshape(-1, 3))
+def world_to_pixel(
+    cam, pose, xyz, dsm=None, occlusion_tol_m: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) world -> ((N, 2) pixels (u, v), (N,) visible: in front and inside the image).
+
+    With a dsm, visible also requires that the pixel's ray does not meet the DSM before the
+    point (z-buffer test by ray casting): a ground point under a tree crown is not visible.
+    occlusion_tol_m (default: one DSM cell) absorbs the point lying slightly under the surface."""
+    xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    pc = pose.world_to_cam(xyz)
     uv, front = cam.project(pc)
     inside = (
         (uv[:, 0] >= -0.5)
@@ -131,7 +139,18 @@ def world_to_pixel(cam, pose, xyz) -> tuple[np.ndarray, np.ndarray]:
         & (uv[:, 1] >= -0.5)
         & (uv[:, 1] <= cam.height - 0.5)
     )
-    return uv, front & inside
+    vis = front & inside
+    if dsm is not None and vis.any():
+        tol = dsm.cell_m if occlusion_tol_m is None else float(occlusion_tol_m)
+        idx = np.nonzero(vis)[0]
+        d = xyz[idx] - pose.center_w
+        dist = np.linalg.norm(d, axis=1)
+        origins = np.broadcast_to(np.asarray(pose.center_w, dtype=np.float64), d.shape).copy()
+        hit = _march(origins, d / dist[:, None], dsm, None, 30)
+        hit_dist = np.linalg.norm(hit - pose.center_w, axis=1)
+        blocked = np.isfinite(hit_dist) & (hit_dist < dist - tol)
+        vis[idx[blocked]] = False
+    return uv, vis
 
 
 def _fixed_point(origins, dirs, dsm, z_start: float, iterations: int = 8):

@@ -221,3 +221,18 @@ def test_open3d_outlier_removal():
         [chunk(x, y, z, np.full(n, 0.5), np.ones(n))], (E0, N0, E0 + 10, N0 + 10), 1.0, outliers=True
     )
     assert np.nanmax(r.dsm_m.values) < 1.0
+
+
+def test_world_to_pixel_occlusion():
+    z = np.full((400, 400), 2.0, np.float32)
+    z[190:210, 190:210] = 12.0  # a 2 m tree crown
+    dsm = Raster(z, E0 - 20, N0 + 20, 0.1)
+    p = CameraPose.from_pos(np.array([E0 + 3.0, N0, 40.0]), 0, 0, 0)
+    under = np.array([[E0 + 0.05, N0 - 0.05, 2.0]])  # ground point under the crown
+    open_ground = np.array([[E0 + 6.0, N0 + 3.0, 2.0]])
+    crown = np.array([[E0 + 0.05, N0 - 0.05, 12.0]])
+    pts = np.concatenate([under, open_ground, crown])
+    _, vis = world_to_pixel(CAM, p, pts)
+    assert vis.all()  # without a DSM: geometry only
+    _, vis = world_to_pixel(CAM, p, pts, dsm=dsm)
+    assert vis.tolist() == [False, True, True]
