@@ -37,6 +37,9 @@ def main(argv=None) -> int:
             print(f"{mode:5s} centre err NUC {r['centre_nuc_median_px']:.2f} px, normal {r['centre_normal_median_px']:.2f} px; "
                   f"corners NUC {r['corners_nuc_median_px']:.2f}, normal {r['corners_normal_median_px']:.2f}")
         print(f"extrinsic corner error vs truth: {res['extrinsic_corner_err_px']:.2f} thermal px ({res['extrinsics_method']})")
+        le = res["lidar_ground_err_px"]
+        print(f"LiDAR image ground error (median over frames, mean of centre + corners): ortho {le['ortho']:.2f} px, "
+              f"direct {le['direct']:.2f} px")
     print(json.dumps(res))
     return 0
 
@@ -77,6 +80,7 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None) -> d
     g_ratio = (cam_r.pixel_size_m / cam_r.focal_m) / (cam_t.pixel_size_m / cam_t.focal_m)
     H_cal = np.asarray(ext["H_thermal_to_rgb"])
     per = {m: {"nuc_c": [], "nor_c": [], "nuc_k": [], "nor_k": []} for m in ("none", "eq4", "pos")}
+    lid = {"ortho": [], "direct": []}
     with open(truth / "frames.csv", newline="") as fh:
         for t in csv.DictReader(fh):
             stem = Path(t["file"]).stem
@@ -91,6 +95,15 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None) -> d
             agl = float(pose_true.center_w[2] - gp[0, 2])
             gsd = cam_t.gsd_m(agl)
             nuc = t["nuc_delayed"] == "1"
+            # LiDAR image geometry: which ground point each pixel samples, ortho (through H_i and
+            # the RGB camera, the paper) vs direct (the thermal pose at t_TIR, nominal mount)
+            s_pos = time_offset_shift_px("pos", row["delta_t_s"], ext["delta_t_std_s"], row["speed_mps"],
+                                         row["yaw_deg"], row["velocity_w"], row["R_wc"], gsd)
+            g_ortho = ground_points(cam_r, pose_r, apply_h(frame_homography(H_cal, s_pos), pts), dsm)
+            pose_nom = CameraPose(np.asarray(row["center_w"]), np.asarray(row["R_wc"]))
+            g_direct = ground_points(cam_t, pose_nom, pts, dsm)
+            lid["ortho"].append(float(np.linalg.norm(g_ortho[:, :2] - gp[:, :2], axis=1).mean() / gsd))
+            lid["direct"].append(float(np.linalg.norm(g_direct[:, :2] - gp[:, :2], axis=1).mean() / gsd))
             for mode in per:
                 s = time_offset_shift_px(mode, row["delta_t_s"], ext["delta_t_std_s"], row["speed_mps"], row["yaw_deg"],
                                          row["velocity_w"], row["R_wc"], gsd)
@@ -113,7 +126,8 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None) -> d
     H_true = np.asarray(text["H_thermal_to_rgb" if full or cam_r.width == 6252 else "H_thermal_to_rgb_written_size"])
     # corner_error_px measures in thermal px through H_true^-1
     err = corner_error_px(H0, H_true, w, h)
-    return {"modes": modes, "extrinsic_corner_err_px": float(err), "extrinsics_method": ext["method"],
+    return {"modes": modes, "extrinsic_corner_err_px": float(err),
+            "lidar_ground_err_px": {k: med(v) for k, v in lid.items()}, "extrinsics_method": ext["method"],
             "delta_t_std_s": ext["delta_t_std_s"], "delta_t_std_true_s": text["delta_t_std_s"]}
 
 

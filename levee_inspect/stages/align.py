@@ -24,10 +24,10 @@ from levee_inspect.stages.common import flight_info, frame_rows, write_json
 class AlignConfig(StageConfig):
     time_offset: Literal["pos", "eq4", "none"] = Field("pos", description="eq. 4 of the paper, POS velocity, or off")
     lidar_view: Literal["ortho", "direct"] = Field("ortho", description="which LiDAR image rank uses")
-    direct_too: bool = Field(True, description="also render the direct projection (for comparison)")
+    direct_too: bool = Field(False, description="also render the direct projection (for comparison)")
     rgb_jpeg_quality: int = Field(90, ge=50, le=100)
-    lidar_step_px: int = Field(2, ge=1, le=8, description="cast LiDAR rays every n-th pixel, then upsample; "
-                                                         "the 10 cm LiDAR cell spans ~4 thermal px at 30 m")
+    lidar_step_px: int = Field(4, ge=1, le=8, description="cast LiDAR rays every n-th pixel, then upsample; "
+                                                         "a LiDAR cell (8 returns) spans several thermal px")
 
 
 class Align(FrameStage):
