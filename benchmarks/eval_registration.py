@@ -8,7 +8,8 @@
 (c) simulated aligned pairs (levee-inspect synth-dataset DIR/pairs), same warps, if --synth-dir is given.
 
 Every method runs with the same fixed parameters (chosen before looking at any eval pair) and with NO
-fallback, so each row measures that method alone.
+fallback, so each row measures that method alone; "ecc" is gradient-ECC from the identity alone, and a name
+like "superpoint+sift+ecc" is the fallback chain (first step that passes the sanity checks wins).
 
     .venv/bin/python benchmarks/eval_registration.py [--out results.json] [--synth-dir DIR] [--methods ...]
 """
@@ -51,6 +52,12 @@ def read_m2ed_h() -> np.ndarray:
     return np.array([float(v) for v in block.split()], np.float64).reshape(3, 3)
 
 
+def _method(m: str) -> tuple[str, tuple[str, ...]]:
+    """'sift' etc.: that method alone; 'ecc': gradient ECC from identity alone; 'a+b+c': a chain."""
+    parts = m.split("+")
+    return parts[0], tuple(parts[1:])
+
+
 def random_h(rng: np.random.Generator, w: int, h: int) -> np.ndarray:
     ang = math.radians(rng.uniform(-6.0, 6.0))
     s = rng.uniform(0.9, 1.1)
@@ -91,7 +98,8 @@ def run_warped(pairs, methods, seed: int, label: str) -> dict:
         for (_name, t, r), H in zip(loaded, Hs, strict=True):
             rw = cv2.warpPerspective(r, H, (t.shape[1], t.shape[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
             t0 = time.perf_counter()
-            rep = register_pair(t, rw, method=m, fallback=(), rgb_scale_to_thermal=1.0, **PARAMS)
+            method, fallback = _method(m)
+            rep = register_pair(t, rw, method=method, fallback=fallback, rgb_scale_to_thermal=1.0, **PARAMS)
             secs.append(time.perf_counter() - t0)
             errs.append(corner_error_px(np.array(rep["H"]), H, t.shape[1], t.shape[0]) if rep["H"] is not None else math.inf)
         out[m] = _summary(errs, secs)
@@ -124,7 +132,8 @@ def run_m2ed(methods) -> dict:
             r = cv2.imread(str(M2ED / rpath), cv2.IMREAD_COLOR)
             # GSD ratio of this rig unknown to us (no thermal focal in EXIF): search a scale ladder
             scales = tuple(float(x) for x in np.geomspace(0.16, 0.30, 7))
-            rep = register_pair(t, r, method=m, fallback=(), rgb_scale_to_thermal=scales, **PARAMS)
+            method, fallback = _method(m)
+            rep = register_pair(t, r, method=method, fallback=fallback, rgb_scale_to_thermal=scales, **PARAMS)
             err = corner_error_px(np.array(rep["H"]), H_true, t.shape[1], t.shape[0]) if rep["H"] is not None else None
             rows.append({"pair": Path(tpath).name, "ok": rep["ok"], "n_inliers": rep["n_inliers"],
                          "rgb_scale": rep.get("rgb_scale"), "corner_err_px": err})
@@ -165,7 +174,9 @@ def main() -> None:
     usable = []
     for m in args.methods:
         try:
-            get_backend(m)
+            for part in m.split("+"):
+                if part != "ecc":
+                    get_backend(part)
             usable.append(m)
         except (ValueError, FileNotFoundError) as exc:
             print(f"skipping {m}: {exc}", flush=True)

@@ -21,7 +21,10 @@ assess_transform(H, pts_t_inliers, thermal_shape, rgb_shape, ...) -> (ok: bool, 
 ecc_align(thermal_gray, rgb_gray, init_H=None, model="homography") -> (H or None, ecc_score)
 register_pair(thermal_gray, rgb, method="superpoint", model="homography", ratio=0.9, slope_deg=5.0,
               prior_H=None, rgb_scale_to_thermal=None, ransac="usac_magsac", thresh_px=3.0,
-              fallback=("sift", "ecc", "prior"), backend=None) -> MatchReport
+              fallback=("sift", "ecc", "prior"), backend=None, min_inliers=12, mutual=False,
+              refine=None, refine_max_px=10.0) -> MatchReport
+    refine="ecc": a passing feature fit is polished by ECC on gradients and the polish kept only if it moves
+    no corner more than refine_max_px (matched-scale px) and passes the checks (recorded as "refined").
 MatchReport (dict subclass): H (3x3 list, thermal px -> px of the RGB image AS GIVEN), n_matches, n_inliers,
     method_used, fallbacks (list of {"step", "ok", "reasons", ...}), ok, plus the inlier points
     ("inliers_t", "inliers_r", lists of (x, y), in full-resolution RGB px) for pooled_least_squares.
@@ -77,11 +80,15 @@ class SuperPointBackend(FeatureBackend):
     binary = False
 
     def __init__(self, weights: str | Path | None = None, max_keypoints: int = 1024,
-                 detection_threshold: float = 0.002, nms_radius: int = 4, threads: int | None = None):
+                 detection_threshold: float = 0.002, nms_radius: int = 4, threads: int | None = None,
+                 keypoints: str = "detector"):
         import torch
 
         from levee_inspect.models.superpoint import SuperPointConfig, load_superpoint
 
+        if keypoints not in ("detector", "grid"):
+            raise ValueError("keypoints must be 'detector' or 'grid'")
+        self.keypoints = keypoints
         path = Path(weights) if weights else DEFAULT_WEIGHTS
         if not path.is_file():
             raise FileNotFoundError(f"SuperPoint weights not found: {path}")
@@ -97,8 +104,36 @@ class SuperPointBackend(FeatureBackend):
 
         g = _as_gray_u8(gray)
         x = torch.from_numpy(g.astype(np.float32) / 255.0)[None, None]
+        if self.keypoints == "grid":
+            return self._grid(x)
         res = self.net.detect(x)[0]
         return res["keypoints"], res["descriptors"], res["scores"]
+
+    def _grid(self, x):
+        """Every 8x8 cell's strongest pixel as a keypoint (dense coverage; the descriptor head was trained
+        densely), scored by the detector, border cells dropped."""
+        import torch
+        import torch.nn.functional as F
+
+        from levee_inspect.models.superpoint import heatmap_from_semi, sample_descriptors
+
+        _, _, h, w = x.shape
+        xp = F.pad(x, (0, (-w) % 8, 0, (-h) % 8), mode="replicate")
+        with torch.no_grad():
+            semi, desc = self.net(xp)
+            heat = heatmap_from_semi(semi)[0]
+        hc, wc = heat.shape[0] // 8, heat.shape[1] // 8
+        cells = heat.view(hc, 8, wc, 8).permute(0, 2, 1, 3).reshape(hc, wc, 64)
+        score, idx = cells.max(-1)
+        ys = torch.arange(hc)[:, None] * 8 + idx // 8
+        xs = torch.arange(wc)[None, :] * 8 + idx % 8
+        k = torch.stack([xs.flatten(), ys.flatten()], 1).float()
+        sc = score.flatten()
+        b = self.net.config.border_px
+        keep = (k[:, 0] >= b) & (k[:, 0] < w - b) & (k[:, 1] >= b) & (k[:, 1] < h - b)
+        k, sc = k[keep], sc[keep]
+        d = sample_descriptors(desc, k)
+        return k.numpy().astype(np.float32), d.numpy().astype(np.float32), sc.numpy().astype(np.float32)
 
 
 class OpenCVBackend(FeatureBackend):
@@ -395,10 +430,10 @@ class MatchReport(dict):
 
 
 def _match_features(backend: FeatureBackend, gt: np.ndarray, gr: np.ndarray, model: str, ratio: float,
-                    slope_deg: float | None, ransac: str, thresh_px: float, feats_t=None):
+                    slope_deg: float | None, ransac: str, thresh_px: float, feats_t=None, mutual: bool = False):
     kt, dt, _ = feats_t if feats_t is not None else backend.detect_and_describe(gt)
     kr, dr, _ = backend.detect_and_describe(gr)
-    pairs = ratio_match(dt, dr, ratio=ratio, binary=backend.binary)
+    pairs = ratio_match(dt, dr, ratio=ratio, binary=backend.binary, mutual=mutual)
     n_raw = len(pairs)
     pt, pr = kt[pairs[:, 0]] if n_raw else np.zeros((0, 2)), kr[pairs[:, 1]] if n_raw else np.zeros((0, 2))
     n_slope = n_raw
@@ -410,11 +445,18 @@ def _match_features(backend: FeatureBackend, gt: np.ndarray, gr: np.ndarray, mod
     return H, pt, pr, inl, {"n_keypoints_t": len(kt), "n_keypoints_r": len(kr), "n_ratio": n_raw, "n_slope": n_slope}
 
 
+def _corner_shift(H1: np.ndarray, H2: np.ndarray, shape) -> float:
+    h, w = shape[:2]
+    c = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], np.float64)
+    return float(np.max(np.linalg.norm(_apply_h(H1, c) - _apply_h(H2, c), axis=1)))
+
+
 def register_pair(thermal_gray: np.ndarray, rgb: np.ndarray, method: str = "superpoint", model: str = "homography",
                   ratio: float = 0.9, slope_deg: float | None = 5.0, prior_H: np.ndarray | None = None,
                   rgb_scale_to_thermal: float | None = None, ransac: str = "usac_magsac", thresh_px: float = 3.0,
                   fallback: tuple[str, ...] = ("sift", "ecc", "prior"), backend: FeatureBackend | None = None,
-                  min_inliers: int = 12) -> MatchReport:
+                  min_inliers: int = 12, mutual: bool = False, refine: str | None = None,
+                  refine_max_px: float = 10.0) -> MatchReport:
     """Register one thermal frame to one RGB image.
 
     thermal_gray: (h, w) uint8 (or radiometric: stretched to uint8). rgb: (H, W, 3) BGR or (H, W) grey.
@@ -429,7 +471,8 @@ def register_pair(thermal_gray: np.ndarray, rgb: np.ndarray, method: str = "supe
         best = None
         for sc in rgb_scale_to_thermal:
             rep = register_pair(thermal_gray, rgb, method, model, ratio, slope_deg, prior_H, float(sc), ransac,
-                                thresh_px, fallback=(), backend=backend, min_inliers=min_inliers)
+                                thresh_px, fallback=(), backend=backend, min_inliers=min_inliers, mutual=mutual,
+                                refine=refine, refine_max_px=refine_max_px)
             if rep["ok"] and (best is None or rep["n_inliers"] > best["n_inliers"]):
                 best = rep
         if best is not None:
@@ -456,12 +499,22 @@ def register_pair(thermal_gray: np.ndarray, rgb: np.ndarray, method: str = "supe
         try:
             if step in BACKENDS:
                 be = backend if (backend is not None and step == method) else get_backend(step)
-                H, pt, pr, inl, stats = _match_features(be, gt, gr, model, ratio, slope_deg, ransac, thresh_px)
+                H, pt, pr, inl, stats = _match_features(be, gt, gr, model, ratio, slope_deg, ransac, thresh_px,
+                                                        mutual=mutual)
                 rec.update(stats)
                 n_in = int(inl.sum())
                 ok, reasons = assess_transform(H, pt[inl] if n_in else np.zeros((0, 2)), gt.shape, gr.shape,
                                                min_inliers=min_inliers)
                 rec.update(n_matches=len(pt), n_inliers=n_in)
+                if ok and refine == "ecc":
+                    # polish the feature fit with ECC on gradients, trusted only near the feature fit
+                    He, score = ecc_align(gt, gr, init_H=H, model=model)
+                    moved = None if He is None else _corner_shift(He, H, gt.shape)
+                    rec.update(refine_ecc=score, refine_moved_px=moved)
+                    if He is not None and score >= 0.2 and moved is not None and moved <= refine_max_px and \
+                            assess_transform(He, None, gt.shape, gr.shape)[0]:
+                        H = He
+                        rec["refined"] = True
                 if ok:
                     report.update(H=(S_inv @ H), n_matches=len(pt), n_inliers=n_in, method_used=step, ok=True,
                                   inliers_t=pt[inl].tolist(), inliers_r=(pr[inl] / f).tolist())

@@ -15,7 +15,7 @@ load_gray_pair(thermal_path, rgb_path) -> ((H, W) uint8, (H, W) uint8) pixel-ali
 percentile_stretch(img, lo_pct=1, hi_pct=99) -> (H, W) uint8
 joint_corner_map(gray_a, gray_b | None) -> (H, W) float32 in [0, 1]: geometric mean of the two normalised
     Shi-Tomasi responses, i.e. high where BOTH modalities show a corner (cross-modal repeatable points)
-PairSampler(pairs, mono, crop_px=192, seed=0, ...)
+PairSampler(pairs, mono, crop_px=192, seed=0, ..., synth=None, synth_prob=0.3)
     .sample() -> dict of numpy arrays: img_a, img_b (crop, crop) float32 [0, 1] (a = thermal view, b = RGB
     view), label_a, label_b (crop/8, crop/8) int64 in [0, 64] (64 = no keypoint), valid_a, valid_b
     (crop/8, crop/8) bool, pts_a, pts_b (N, 2) float32 corresponding (x, y) px, pts_valid (N,) bool,
@@ -182,11 +182,21 @@ class PairSampler:
         max_persp: float = 3e-4,
         n_points: int = 160,
         datasets_root: Path | None = None,
+        synth: list[tuple[Path, Path]] | None = None,
+        synth_prob: float = 0.3,
+        zoom_range: tuple[float, float] | None = None,
     ):
         if crop_px % 8:
             raise ValueError("crop_px must be a multiple of 8")
         assert_not_eval([p for pair in pairs for p in pair] + list(mono or []), datasets_root)
+        self.n_real = len(pairs)
+        pairs = list(pairs) + list(synth or [])
+        # share of cross-modal samples drawn from simulated pairs (the rest from real pairs)
+        self.synth_prob = synth_prob if (synth and self.n_real) else (1.0 if synth else 0.0)
         self.crop = crop_px
+        # None: crops cover 45-100 % of the short side; (lo, hi): resample the source by a factor in that range
+        # (inference runs at native resolution, so training near zoom 1 avoids a scale gap)
+        self.zoom_range = zoom_range
         self.rng = np.random.default_rng(seed)
         self.mono_prob = mono_prob if mono else 0.0
         self.max_rot = np.radians(max_rot_deg)
@@ -256,13 +266,19 @@ class PairSampler:
             src_a = src_b = self.mono[i]
             resp = self.mono_resp[i]
         else:
-            i = int(rng.integers(len(self.pairs)))
+            if rng.random() < self.synth_prob:
+                i = int(rng.integers(self.n_real, len(self.pairs)))
+            else:
+                i = int(rng.integers(self.n_real))
             src_a, src_b = self.pairs[i]
             resp = self.pair_resp[i]
         h, w = src_a.shape
         # zoom: crop covers between ~45 % and 100 % of the short side (never upsample by more than 1.6)
         short = min(h, w)
-        zoom = c / (short * rng.uniform(0.45, 1.0))
+        if self.zoom_range is None:
+            zoom = c / (short * rng.uniform(0.45, 1.0))
+        else:
+            zoom = float(np.exp(rng.uniform(np.log(self.zoom_range[0]), np.log(self.zoom_range[1]))))
         zoom = float(np.clip(zoom, c / short * 0.9, 1.6))
         half = c / (2 * zoom)
         cx = rng.uniform(min(half, w / 2), max(w - half, w / 2))

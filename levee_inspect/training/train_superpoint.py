@@ -45,13 +45,21 @@ class TrainConfig(BaseModel):
     desc_weight: float = 1.0
     mono_prob: float = 0.25
     synth_dir: str | None = None
+    synth_dirs: list[str] = []
+    init_weights: str | None = None
     synth_max_pairs: int = 400
+    synth_prob: float = 0.3
     datasets_root: str | None = None
     seed: int = 0
     threads: int = 2
     bf16: bool = True
     save_every_steps: int = 100
     log_every_steps: int = 20
+    dense_desc: bool = True
+    zoom_range: tuple[float, float] = (0.75, 1.3)
+    # per-view random shift, fraction of half the crop: views must not share their crop position, or the
+    # network learns absolute position (from the padding) instead of appearance
+    max_shift_frac: float = 0.5
 
 
 def detector_loss(semi, label, valid):
@@ -101,6 +109,21 @@ def descriptor_loss(desc_a, desc_b, pts_a, pts_b, pts_valid, temperature: float 
     return loss, acc
 
 
+def _dense_correspondences(H_ab, crop_px: int, cell: int = 8, margin: float = 6.0):
+    """Every cell centre of view a and its homography image in view b: (B, N, 2), (B, N, 2), (B, N) valid.
+    Using all cells gives ~400 positives per crop instead of ~100 sampled ones at no extra network cost."""
+    import torch
+
+    c = torch.arange(crop_px // cell, dtype=torch.float64) * cell + (cell / 2 - 0.5)
+    ys, xs = torch.meshgrid(c, c, indexing="ij")
+    pa = torch.stack([xs.flatten(), ys.flatten(), torch.ones(xs.numel(), dtype=torch.float64)], 1)
+    q = torch.einsum("bij,nj->bni", H_ab.double(), pa)
+    pb = q[..., :2] / q[..., 2:3]
+    inside = ((pb >= margin) & (pb < crop_px - margin)).all(-1)
+    pa2 = pa[None, :, :2].expand(H_ab.shape[0], -1, -1)
+    return pa2.float(), pb.float(), inside
+
+
 def _batch_to_torch(b: dict) -> dict:
     import torch
 
@@ -125,15 +148,25 @@ def train(cfg: TrainConfig, out_dir: Path, log=print) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     root = Path(cfg.datasets_root) if cfg.datasets_root else default_datasets_root()
     real = read_split(root, "train")
-    synth = synth_pairs(Path(cfg.synth_dir))[: cfg.synth_max_pairs] if cfg.synth_dir else []
+    synth = []
+    for d in ([cfg.synth_dir] if cfg.synth_dir else []) + list(cfg.synth_dirs):
+        synth += synth_pairs(Path(d))
+    synth = synth[: cfg.synth_max_pairs]
     mono = mono_thermal_images(root) if cfg.mono_prob > 0 else []
     sampler = PairSampler(
-        real + synth, mono, crop_px=cfg.crop_px, seed=cfg.seed, mono_prob=cfg.mono_prob, datasets_root=root
+        real, mono, crop_px=cfg.crop_px, seed=cfg.seed, mono_prob=cfg.mono_prob, datasets_root=root,
+        synth=synth, synth_prob=cfg.synth_prob, zoom_range=tuple(cfg.zoom_range),
+        max_shift_frac=cfg.max_shift_frac,
     )
     log(f"data: {len(real)} real train pairs, {len(synth)} simulated pairs, {len(mono)} mono thermal frames")
 
     net_cfg = SuperPointConfig(widths=tuple(cfg.widths), desc_dim=cfg.desc_dim)
     net = SuperPoint(net_cfg)
+    if cfg.init_weights:
+        # continue from an earlier run (same architecture), e.g. to add simulated pairs
+        obj = torch.load(Path(cfg.init_weights), map_location="cpu", weights_only=True)
+        net.load_state_dict(obj["state_dict"] if "state_dict" in obj else obj, strict=True)
+        log(f"initialised from {cfg.init_weights}")
     net.train()
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     budget_s = cfg.minutes * 60.0
@@ -172,9 +205,16 @@ def train(cfg: TrainConfig, out_dir: Path, log=print) -> dict:
             semi, desc = net(imgs)
         n = cfg.batch_size
         l_det = detector_loss(semi[:n], b["label_a"], b["valid_a"]) + detector_loss(semi[n:], b["label_b"], b["valid_b"])
-        l_desc, acc = descriptor_loss(
-            desc[:n], desc[n:], b["pts_a"], b["pts_b"], b["pts_valid"], cfg.temperature, cfg.neg_radius_px
-        )
+        pa, pb, pv = b["pts_a"], b["pts_b"], b["pts_valid"]
+        if cfg.dense_desc:
+            ga, gb, gv = _dense_correspondences(b["H_ab"], cfg.crop_px)
+            # only cells whose content is real source pixels (not the reflected border) in both views
+            hc = cfg.crop_px // 8
+            cb = (gb // 8).long().clamp(0, hc - 1)
+            in_b = b["valid_b"].view(n, -1).gather(1, cb[..., 1] * hc + cb[..., 0])
+            gv = gv & b["valid_a"].view(n, -1) & in_b
+            pa, pb, pv = torch.cat([pa, ga], 1), torch.cat([pb, gb], 1), torch.cat([pv, gv], 1)
+        l_desc, acc = descriptor_loss(desc[:n], desc[n:], pa, pb, pv, cfg.temperature, cfg.neg_radius_px)
         loss = cfg.det_weight * 0.5 * l_det + cfg.desc_weight * l_desc
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -164,3 +164,20 @@ def test_ecc_on_gradients_recovers_small_shift():
     H, score = ecc_align(img, moved, model="affine")
     assert H is not None and score > 0.5
     assert corner_error_px(H, T, 320, 256) < 0.5
+
+
+def test_mutual_nearest_neighbour_drops_one_sided_matches():
+    a = np.array([[1.0, 0.0], [0.9, 0.1]], np.float32)
+    b = np.array([[1.0, 0.0], [0.0, 1.0]], np.float32)
+    # both rows of a are nearest to b[0]; only a[0] is b[0]'s nearest
+    assert sorted(map(tuple, ratio_match(a, b, ratio=1.0).tolist())) == [(0, 0), (1, 0)]
+    assert ratio_match(a, b, ratio=1.0, mutual=True).tolist() == [[0, 0]]
+
+
+def test_ecc_refinement_is_recorded_and_stays_close():
+    img = _texture()
+    warped = cv2.warpPerspective(img, H_TRUE, (320, 256), borderMode=cv2.BORDER_REFLECT)
+    rep = register_pair(img, warped, method="sift", fallback=(), refine="ecc")
+    step = rep["fallbacks"][0]
+    assert "refine_ecc" in step
+    assert corner_error_px(np.array(rep["H"]), H_TRUE, 320, 256) < 1.0
