@@ -8,7 +8,7 @@ from typing import Literal
 
 import cv2
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from levee_inspect.config import StageConfig
 from levee_inspect.errors import ConfigError
@@ -20,6 +20,12 @@ class SegmentConfig(StageConfig):
     threshold: float = Field(0.5, gt=0, lt=1, description="probability above which a pixel is cold-region")
     min_area_px: int = Field(4, ge=1, description="regions smaller than this are dropped as noise")
     bf16: Literal["auto", "on", "off"] = Field("auto", description="bf16 autocast (auto: when the CPU has it)")
+
+    @field_validator("bf16", mode="before")
+    @classmethod
+    def _yaml_on_off(cls, v):
+        # YAML 1.1 reads a bare on/off as a boolean (in config files and --set alike)
+        return {True: "on", False: "off"}.get(v, v) if isinstance(v, bool) else v
 
 
 class Segment(FrameStage):

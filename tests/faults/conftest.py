@@ -24,9 +24,17 @@ WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim.pt"
 SHARED = REPO / ".." / "shared" / "datasets"
 
 
+def _dev_weights() -> str | None:
+    """LEVEE_FAULTS_WEIGHTS=PATH: a stand-in checkpoint (e.g. a tiny untrained DNA-Net) that lets a
+    developer exercise the full-pipeline fault cases before the shipped weights exist. The fault
+    properties (resume, identical outputs, escaping) do not depend on what the model detects."""
+    p = os.environ.get("LEVEE_FAULTS_WEIGHTS")
+    return p if p and Path(p).is_file() else None
+
+
 def need_weights() -> None:
     """Skip (with the reason) a test that needs the segment stage while the DNA-Net weights are absent."""
-    if not WEIGHTS.is_file():
+    if not WEIGHTS.is_file() and _dev_weights() is None:
         pytest.skip(f"needs the DNA-Net weights {WEIGHTS.relative_to(REPO)} (trained separately; not present yet)")
 
 
@@ -86,8 +94,12 @@ def noseg_args(flight: Path, out: Path, cache: Path, *extra: str, until: str | N
 
 def full_args(flight: Path, out: Path, cache: Path, *extra: str) -> list[str]:
     """`run` arguments for the whole multilevel pipeline (needs the weights)."""
+    dev = []
+    if not WEIGHTS.is_file() and _dev_weights() is not None:
+        # an untrained stand-in scores low everywhere: keep every region so areas reach the outputs
+        dev = ["--set", f"segment.weights={_dev_weights()}", "--set", "rank.min_score=0"]
     return ["run", str(flight), "-c", str(BASE_CFG), "--set", "extrinsics.method=sift",
-            "--set", "extrinsics.n_pairs=2", "--set", "extrinsics.candidates=3",
+            "--set", "extrinsics.n_pairs=2", "--set", "extrinsics.candidates=3", *dev,
             "--out", str(out), "--cache-dir", str(cache), "--no-progress", *extra]
 
 

@@ -108,7 +108,7 @@ def _thermal_jpeg(flight: Path) -> bytes:
     return buf.tobytes()
 
 
-@pytest.mark.parametrize("kind,words", [("zero", ["empty"]), ("truncated", ["truncated"]), ("corrupt", [""])])
+@pytest.mark.parametrize("kind,words", [("zero", ["empty"]), ("truncated", ["truncated"]), ("corrupt", ["jpeg"])])
 def test_damaged_thermal_jpeg_is_skipped_rest_processed(cli, flight, tmp_path, kind, words):
     jpg = _thermal_jpeg(flight)
     data = {"zero": b"", "truncated": jpg[: len(jpg) // 2],

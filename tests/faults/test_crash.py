@@ -122,14 +122,26 @@ def _kill_resume(tmp_path: Path, flight: Path, make_args, base: dict, n_kills: i
         assert rc == 0, (i, delay, err[-2000:])
         assert "Traceback" not in err
         rec = read_run(out)
-        assert used_digests(cache, rec) == base["used"], f"kill {i} ({events[-1]}): outputs differ"
-        for name in base.get("files", {}):
-            assert (out / name).read_bytes() == base["files"][name], f"kill {i}: {name} differs"
+        ref = base
+        if _code(rec) != _code(base["record"]):
+            # someone edited a stage's code during the test (shared working tree): compare with an
+            # uninterrupted run of the code as it is now
+            ref = _baseline(tmp_path / f"rebase{i}", flight, make_args, tuple(base.get("files", {})))
+            assert _code(ref["record"]) == _code(rec), "code kept changing during the test"
+        assert used_digests(cache, rec) == ref["used"], f"kill {i} ({events[-1]}): outputs differ"
+        for name in ref.get("files", {}):
+            assert (out / name).read_bytes() == ref["files"][name], f"kill {i}: {name} differs"
         events[-1]["resumed"] = _reused(rec)
     return events
 
 
+def _code(record: dict) -> dict:
+    """stage -> code fingerprint that entered its keys."""
+    return {sid: doc.get("code") for sid, doc in record["key_docs"].items()}
+
+
 def _baseline(tmp_path: Path, flight: Path, make_args, deliver: tuple[str, ...] = ()) -> dict:
+    """An uninterrupted run on its own cache: its used entry digests, record and delivered files."""
     cache, out = tmp_path / "cache_base", tmp_path / "out_base"
     rc, _, err, wall = _run(make_args(flight, out, cache))
     assert rc == 0, err[-2000:]
@@ -229,6 +241,7 @@ def test_two_concurrent_runs_share_a_cache_until_align(tmp_path, flight):
     _race(tmp_path, flight, noseg_args, ())
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_share_a_cache_full(tmp_path, flight):
     need_weights()
     _race(tmp_path, flight, full_args, DELIVERED)

@@ -187,4 +187,4 @@ def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
         if any(c in new for c in "<>&"):
             assert new not in kml  # only in escaped form in the file
     page = (out / "report.html").read_text(encoding="utf-8")
-    assert "<b>&" not in page and html.escape(HOSTILE_FLIGHT, quote=True) in page
+    assert "<b>&" not in page and html.escape(hostile.name, quote=True) in page
