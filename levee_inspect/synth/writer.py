@@ -298,9 +298,11 @@ def _write_truth(out, cfg, world, flight, th, rgb, rgb_full, m_th, m_th_nom, m_r
     X, Y = np.meshgrid(xs, ys)
     dsm = world.surface_z(X.ravel(), Y.ravel()).reshape(X.shape).astype(np.float32)
     np.save(out / "truth" / "dsm.npy", dsm)
+    # DTM: bare terrain (floodwater surface included, no trees, buildings or vehicles)
+    np.save(out / "truth" / "dtm.npy", world.levee.dtm_z(X.ravel(), Y.ravel()).reshape(X.shape).astype(np.float32))
     (out / "truth" / "dsm.json").write_text(json.dumps({"crs": cfg.crs, "x0_m": float(xs[0] + ox), "y0_m": float(ys[0] + oy),
                                                          "res_m": res, "shape": list(dsm.shape),
-                                                         "note": "row 0 = north edge; pixel centres at x0 + col*res, y0 - row*res"}))
+                                                         "note": "dsm.npy and dtm.npy: row 0 = north edge; pixel centres at x0 + col*res, y0 - row*res"}))
 
 
 def _strip_bbox(world):
