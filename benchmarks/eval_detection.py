@@ -1,0 +1,79 @@
+"""Hazard-level figures of the multilevel pipeline on simulated flights with truth (issue 7).
+
+  python benchmarks/eval_detection.py [--flights sample eval_a eval_b eval_c] [--set stage.key=value]...
+                                      [--cache-dir DIR] [--json]
+
+`sample` is the committed sample_data/; eval_* are generated once from configs/scenes/eval_*.yaml
+into ~/.cache/levee_inspect/eval/. Winter scenes get configs/winter.yaml layered on base.yaml.
+Each flight: `levee-inspect run` then `levee-inspect evaluate --json`; one table row per flight.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+LI = [sys.executable, "-m", "levee_inspect.cli"]
+
+
+def flight_dir(name: str, root: Path) -> tuple[Path, dict]:
+    if name == "sample":
+        return REPO / "sample_data", yaml.safe_load((REPO / "configs" / "scenes" / "sample.yaml").read_text())
+    scene = REPO / "configs" / "scenes" / f"{name}.yaml"
+    d = root / name
+    if not (d / ".complete").is_file():
+        subprocess.run([*LI, "synth", str(scene), "--out", str(d)], check=True, capture_output=True)
+        (d / ".complete").write_text("ok\n")
+    return d, yaml.safe_load(scene.read_text())
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--flights", nargs="+", default=["sample", "eval_a", "eval_b", "eval_c"])
+    ap.add_argument("--set", dest="sets", action="append", default=[])
+    ap.add_argument("--cache-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "cache"))
+    ap.add_argument("--data-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "eval"))
+    ap.add_argument("--out-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "eval_runs"))
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    rows = []
+    for name in a.flights:
+        fdir, scene = flight_dir(name, Path(a.data_dir))
+        cfgs = ["-c", str(REPO / "configs" / "base.yaml")]
+        if scene.get("season") == "winter":
+            cfgs += ["-c", str(REPO / "configs" / "winter.yaml")]
+        out = Path(a.out_dir) / name
+        cmd = [*LI, "run", str(fdir), *cfgs, "--out", str(out), "--cache-dir", a.cache_dir, "--no-progress",
+               "--executor", "process", "--workers", "2"]
+        for s in a.sets:
+            cmd += ["--set", s]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            print(r.stderr[-2000:], file=sys.stderr)
+            return r.returncode
+        ev = subprocess.run([*LI, "evaluate", str(out), "--truth", str(fdir / "truth"), "--json"], capture_output=True,
+                            text=True, check=True)
+        res = json.loads(ev.stdout.strip().splitlines()[-1])
+        res.update(flight=name, altitude_m=scene.get("altitude_m"), season=scene.get("season"), seed=scene.get("seed"))
+        rows.append(res)
+    print(f"{'flight':<8}{'alt':>5}{'season':>8}{'recall':>8}{'prec':>7}{'F1':>6}{'areas':>7}{'truth':>7}"
+          f"{'geo med':>9}{'geo p95':>9}  funnel (frames > with det > detections > areas)  decoys matched")
+    for r in rows:
+        f = r.get("funnel") or {}
+        print(f"{r['flight']:<8}{r['altitude_m']:>5}{r['season']:>8}{r['recall']:>8.2f}{r['precision']:>7.2f}"
+              f"{r['f1']:>6.2f}{r['n_areas']:>7}{r['n_truth_hazards']:>7}{r['geo_err_median_m']:>9.2f}"
+              f"{r['geo_err_p95_m']:>9.2f}  {f.get('frames')} > {f.get('frames_with_detections')} > "
+              f"{f.get('detections')} > {f.get('areas')}  {r.get('matched_decoys')}")
+    if a.json:
+        print(json.dumps(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,7 @@
+# Winter floods: groundwater seeping through frozen ground is WARMER than its surroundings.
+# Layer after base.yaml: no inversion (warm is bright for DNA-Net) and warm contrast counts
+# as the thermal evidence in the ranking.
+enhance:
+  polarity: warm
+rank:
+  polarity: warm
