@@ -33,9 +33,11 @@ def _f(v, nd: int = 3) -> str:
               help="Truth masks to score RUN_DIR/masks against: hazards only, or every cold region.")
 @click.option("--out", "out_path", default=None, type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the full result (per-area matches included) to this JSON file.")
+@click.option("--all-truth", is_flag=True,
+              help="Count every truth hazard in recall, also those no thermal frame saw (default: only those in view).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object as the last line.")
 def command(run_dir: Path, truth_dir: Path, buffer_m: float, crs: str | None, mask_truth: str,
-            out_path: Path | None, as_json: bool) -> None:
+            out_path: Path | None, all_truth: bool, as_json: bool) -> None:
     """Hazard-level recall / precision / geolocation error of a run against truth."""
     from levee_inspect.io.hazards import read_geojson
     from levee_inspect.training.hazard_metrics import evaluate_run, funnel, mask_metrics
@@ -52,7 +54,10 @@ def command(run_dir: Path, truth_dir: Path, buffer_m: float, crs: str | None, ma
     except (ValueError, KeyError, TypeError) as exc:
         raise InputError(f"not a levee_inspect hazards file ({exc})", path=hz) from exc
 
-    res = evaluate_run(areas, truth_dir / "hazards.geojson", buffer_m=buffer_m, crs=crs)
+    from levee_inspect.training.hazard_metrics import hazards_in_view
+
+    in_view = hazards_in_view(truth_dir.parent) if all_truth is False else None
+    res = evaluate_run(areas, truth_dir / "hazards.geojson", buffer_m=buffer_m, crs=crs, in_view=in_view)
 
     run_json = run_dir / "run.json"
     fun = funnel(run_json) if run_json.is_file() else None
@@ -69,6 +74,7 @@ def command(run_dir: Path, truth_dir: Path, buffer_m: float, crs: str | None, ma
         "f1": res["f1"],
         "n_areas": res["n_areas"],
         "n_truth_hazards": res["n_truth_hazards"],
+        "n_truth_hazards_out_of_view": res["n_truth_hazards_out_of_view"],
         "matched_decoys": res["matched_decoys"],
         "geo_err_median_m": res["geo_err_median_m"],
         "geo_err_p95_m": res["geo_err_p95_m"],
@@ -87,7 +93,8 @@ def command(run_dir: Path, truth_dir: Path, buffer_m: float, crs: str | None, ma
     lines = [
         f"run        {run_dir}",
         f"truth      {truth_dir}   (buffer {buffer_m:g} m, measured in {res['crs']})",
-        f"areas      {res['n_areas']}   truth hazards {res['n_truth_hazards']}   decoys {res['n_truth_decoys']}",
+        f"areas      {res['n_areas']}   truth hazards in view {res['n_truth_hazards']}"
+        f" (+{res['n_truth_hazards_out_of_view']} out of view)   decoys {res['n_truth_decoys']}",
         f"recall     {_f(res['recall'])}   ({res['n_hazards_found']} of {res['n_truth_hazards']} hazards found)",
         f"precision  {_f(res['precision'])}   ({res['n_areas_on_hazards']} of {res['n_areas']} areas on a hazard;"
         f" unique {_f(res['precision_unique'])}, duplicates {res['duplicates']})",

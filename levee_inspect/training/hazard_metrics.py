@@ -90,8 +90,54 @@ def _pct(values: list[float], q: float) -> float | None:
     return float(np.percentile(np.asarray(values, float), q)) if values else None
 
 
+def hazards_in_view(flight_dir: str | os.PathLike, margin_px: float = 0.0) -> set[str] | None:
+    """Ids of truth objects whose centroid some thermal frame saw, from the simulator's true
+    poses (truth/frames.csv), true mounting (truth/extrinsics.yaml) and DSM (truth/dsm.*).
+    None when the flight folder lacks what is needed (then every truth object counts)."""
+    import csv
+
+    import yaml
+    from pyproj import Transformer
+
+    from levee_inspect.geometry.pose import CameraPose, Mounting
+
+    fd = Path(flight_dir)
+    t = fd / "truth"
+    need = [t / "frames.csv", t / "extrinsics.yaml", t / "hazards.geojson", fd / "flight.yaml"]
+    if not all(p.is_file() for p in need):
+        return None
+    from levee_inspect.io.flight import load_flight
+
+    fl = load_flight(fd)
+    cam = fl.thermal_cam
+    ext = yaml.safe_load((t / "extrinsics.yaml").read_text())
+    mount = Mounting(fl.thermal_mount.lever_arm_m, tuple(ext.get("thermal_boresight_true_deg") or
+                                                         fl.thermal_mount.boresight_deg))
+    tr = Transformer.from_crs("EPSG:4326", fl.crs, always_xy=True)
+    objs = read_truth(t / "hazards.geojson")
+    cents = np.array([tr.transform(o["geometry"].centroid.x, o["geometry"].centroid.y) for o in objs], dtype=float)
+    z = np.zeros(len(objs))
+    if (t / "dsm.npy").is_file() and (t / "dsm.json").is_file():
+        from levee_inspect.geometry.rasters import Raster
+
+        dj = json.loads((t / "dsm.json").read_text())
+        r = dj["res_m"]
+        dsm = Raster(np.load(t / "dsm.npy"), dj["x0_m"] - r / 2, dj["y0_m"] + r / 2, r)
+        z = np.nan_to_num(dsm.sample(cents), nan=float(np.nanmedian(dsm.values)))
+    pts = np.c_[cents, z]
+    seen = np.zeros(len(objs), dtype=bool)
+    with open(t / "frames.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            pose = CameraPose.from_pos(np.array([float(row["imu_x_m"]), float(row["imu_y_m"]), float(row["imu_z_m"])]),
+                                       float(row["roll_deg"]), float(row["pitch_deg"]), float(row["yaw_deg"]), mount)
+            uv, front = cam.project(pose.world_to_cam(pts))
+            seen |= front & (uv[:, 0] >= margin_px) & (uv[:, 0] <= cam.width - 1 - margin_px) & (
+                uv[:, 1] >= margin_px) & (uv[:, 1] <= cam.height - 1 - margin_px)
+    return {o["id"] for o, s in zip(objs, seen, strict=True) if s}
+
+
 def evaluate_run(areas, truth_geojson_path: str | os.PathLike, buffer_m: float = 1.0,
-                 crs: str | None = None) -> dict[str, Any]:
+                 crs: str | None = None, in_view: set[str] | None = None) -> dict[str, Any]:
     """Hazard-level recall / precision / F1, decoy hits, geolocation error and per-class breakdown.
 
     areas: HazardArea objects or contract dicts (only area_id, lon_deg, lat_deg, crs are used).
@@ -150,9 +196,11 @@ def evaluate_run(areas, truth_geojson_path: str | os.PathLike, buffer_m: float =
         })
 
     n_areas = len(recs)
-    hazards = [j for j, o in enumerate(objs) if o["is_hazard"]]
+    # recall counts the hazards some frame saw (a hazard outside the flown strip cannot be found)
+    hazards = [j for j, o in enumerate(objs) if o["is_hazard"] and (in_view is None or o["id"] in in_view)]
+    n_out_of_view = sum(1 for o in objs if o["is_hazard"]) - len(hazards)
     hazard_hits = [m for m in matches if m["truth_index"] is not None and m["is_hazard"]]
-    found = {m["truth_index"] for m in hazard_hits}
+    found = {m["truth_index"] for m in hazard_hits if m["truth_index"] in set(hazards)}
     decoy_hits = [m for m in matches if m["truth_index"] is not None and not m["is_hazard"]]
     matched_decoys: dict[str, int] = {}
     for m in decoy_hits:
@@ -186,6 +234,7 @@ def evaluate_run(areas, truth_geojson_path: str | os.PathLike, buffer_m: float =
         "precision_unique": precision_unique,
         "n_areas": n_areas,
         "n_truth_hazards": len(hazards),
+        "n_truth_hazards_out_of_view": n_out_of_view,
         "n_truth_decoys": len(objs) - len(hazards),
         "n_hazards_found": len(found),
         "n_areas_on_hazards": len(hazard_hits),

@@ -223,3 +223,24 @@ def test_reads_the_simulators_truth():
     assert r["recall"] == 1.0 and r["precision"] == 1.0 and r["duplicates"] == 0
     m = mask_metrics(SAMPLE_TRUTH / "masks", SAMPLE_TRUTH / "masks")
     assert m["n_images"] > 0 and m["pd"] in (1.0, None) and m["fa_e6"] == 0.0
+
+
+def test_recall_counts_only_hazards_some_frame_saw():
+    from pathlib import Path
+
+    from levee_inspect.training.hazard_metrics import hazards_in_view, read_truth
+
+    flight = Path(__file__).resolve().parents[3] / "sample_data"
+    if not (flight / "truth" / "frames.csv").is_file():
+        pytest.skip("sample_data not present")
+    seen = hazards_in_view(flight)
+    truth = read_truth(flight / "truth" / "hazards.geojson")
+    hz = [o for o in truth if o["is_hazard"]]
+    assert 0 < len([o for o in hz if o["id"] in seen]) < len(hz)  # the strip sees some, not all
+    # every truth-mask pixel of the flight belongs to a hazard in view: a frame that shows a hazard
+    # pixel shows its object (masks are non-empty only if some hazard is seen)
+    n_px = sum(int((cv2.imread(str(p), 0) > 0).sum()) for p in (flight / "truth" / "masks").glob("*.png"))
+    assert n_px > 0
+    res = evaluate_run([], flight / "truth" / "hazards.geojson", in_view=seen)
+    assert res["n_truth_hazards"] == len([o for o in hz if o["id"] in seen])
+    assert res["n_truth_hazards_out_of_view"] == len(hz) - res["n_truth_hazards"]
