@@ -13,7 +13,15 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import full_args, li_cmd, need_weights, noseg_args, read_run, subprocess_env
+from conftest import (
+    assert_frames_accounted,
+    full_args,
+    li_cmd,
+    need_weights,
+    noseg_args,
+    read_run,
+    subprocess_env,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -122,6 +130,7 @@ def _kill_resume(tmp_path: Path, flight: Path, make_args, base: dict, n_kills: i
         assert rc == 0, (i, delay, err[-2000:])
         assert "Traceback" not in err
         rec = read_run(out)
+        assert_frames_accounted(rec, flight)
         ref = base
         if _code(rec) != _code(base["record"]):
             # someone edited a stage's code during the test (shared working tree): compare with an
@@ -207,6 +216,21 @@ def test_resume_after_kill_inside_a_frame_stage_skips_done_frames(tmp_path, flig
     st = read_run(out)["stages"]["align"]
     assert st["cache"] == "partial" and st["frames_cached"] == done and st["frames_computed"] == 5 - done, st
     cache_state(cache)
+
+
+def test_damaged_manifest_is_recomputed_not_trusted(cli, tmp_path, flight):
+    """A cache entry whose manifest is unreadable (a disk that filled up, a crash of the
+    filesystem) is debris: the rerun recomputes that entry only, with the same content."""
+    cache, out = tmp_path / "cache", tmp_path / "out"
+    assert cli(*noseg_args(flight, out, cache)).code == 0
+    before = used_digests(cache, read_run(out))
+    victim = sorted((cache / "objects" / "align").glob("*/*/MANIFEST.json"))[0]
+    victim.write_text(victim.read_text()[:40])
+    res = cli(*noseg_args(flight, out, cache))
+    assert res.code == 0, res
+    st = read_run(out)["stages"]["align"]
+    assert st["frames_computed"] == 1 and st["frames_cached"] == 4, st
+    assert used_digests(cache, read_run(out)) == before
 
 
 # --- concurrency ---------------------------------------------------------------------------------

@@ -161,7 +161,8 @@ def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
     trig = flight / "events" / "triggers.csv"
     text = trig.read_text()
     names = {}
-    for k, new in enumerate(["TIR_&<0000>", "TIR_\"é\"'0001'", "Ölfeld_0002"]):
+    hostile_stems = ["TIR_&<0000>", "TIR_\"é\"'0001'", "Ölfeld_0002", "Dämm&Deich<3>", "堤防_0004"]
+    for k, new in enumerate(hostile_stems):
         old = f"TIR_000{k}.tif"
         (th / old).rename(th / f"{new}.tif")
         text = text.replace(old, f"{new}.tif")
@@ -177,11 +178,13 @@ def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
     ns = {"k": "http://www.opengis.net/kml/2.2"}
     data = [{d.get("name"): d.find("k:value", ns).text or "" for d in pm.iter("{%s}Data" % ns["k"])}
             for pm in root.iter("{%s}Placemark" % ns["k"])]
-    stems = set(names) | {f"TIR_000{k}" for k in (3, 4)}
-    for d in data:
-        if "best_frame" in d:
-            assert d["best_frame"] in stems, d  # parsed back intact
-            assert set(d["frames"].split(";")) <= stems, d
+    stems = set(names)
+    areas = [d for d in data if "best_frame" in d]
+    for d in areas:
+        assert d["best_frame"] in stems, d  # every frame has a hostile name: parsed back intact
+        assert set(d["frames"].split(";")) <= stems, d
+    if areas:
+        assert html.escape(areas[0]["best_frame"], quote=False) in kml  # escaped in the file
     for new in names:
         assert (out / "masks" / f"{new}.png").is_file()  # names intact on disk too
         if any(c in new for c in "<>&"):
