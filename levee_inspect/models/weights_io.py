@@ -46,7 +46,7 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
         ) from None
     except Exception as exc:  # noqa: BLE001 - truncated zip, not a torch file, ...
         raise InputError(
-            f"cannot read checkpoint: {type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}",
+            f"cannot read checkpoint (not a torch file, or truncated): {type(exc).__name__}: {str(exc).splitlines()[0][:200] if str(exc) else ''}",
             path=p,
         ) from None
     if not isinstance(ckpt, dict):
@@ -70,6 +70,10 @@ def save_checkpoint(path: str | os.PathLike, ckpt: dict) -> Path:
     os.close(fd)
     try:
         torch.save(ckpt, tmp)
+        # mkstemp creates 0600; a checkpoint is a normal shareable file (umask applies).
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, p)
     finally:
         if os.path.exists(tmp):

@@ -145,3 +145,44 @@ def test_winter_samples_use_warm_polarity(tmp_path):
     for k in (0, 1):
         img, mask = ds.load(k)
         assert img[mask].mean() > img[~mask].mean() + 100  # the target is bright either way
+
+
+def test_train_then_evaluate_seg_cli_json_last_line(tmp_path):
+    from click.testing import CliRunner
+
+    from levee_inspect.cli import cli
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=5)
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("model: {nb_filter: [2, 4, 4], num_blocks: [1, 1]}\n"
+                   "training: {epochs: 1, batch_size: 2, crop_size: 32, threads: 1, steps_per_epoch: 1}\n")
+    r = CliRunner().invoke(cli, ["train", "--data", str(data), "-c", str(cfg), "--out", str(tmp_path / "run"), "--no-progress"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.output.strip().splitlines()[-1])["epochs_done"] == 1
+    r = CliRunner().invoke(cli, ["evaluate-seg", "--weights", str(tmp_path / "run" / "best.pt"), "--data", str(data), "--fp32"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.output.strip().splitlines()[-1])
+    assert {"iou", "niou", "pd", "fa_e6", "pf", "n_images"} <= set(res) and res["n_images"] == 2
+
+
+def test_evaluate_seg_zero_model_predicts_nothing(tmp_path):
+    import torch
+    from click.testing import CliRunner
+
+    from levee_inspect.cli import cli
+    from levee_inspect.models.dnanet import NORMALISATION, DNANet
+    from levee_inspect.models.weights_io import save_checkpoint
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=4)
+    arch = {"in_channels": 1, "num_classes": 1, "nb_filter": [1, 1], "num_blocks": [1], "deep_supervision": False}
+    sd = {k: torch.zeros_like(v) if v.dtype.is_floating_point else v for k, v in DNANet(**arch).state_dict().items()}
+    ck = {"state_dict": sd, "arch": arch, "train_config": {}, "metrics": {}, "normalisation": dict(NORMALISATION)}
+    w = save_checkpoint(tmp_path / "zero.pt", ck)
+    r = CliRunner().invoke(cli, ["evaluate-seg", "--weights", str(w), "--data", str(data), "--json", "--fp32"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.output.strip().splitlines()[-1])
+    # zero weights: logit 0, p = 0.5, not above the 0.5 threshold -> nothing predicted
+    assert res["pd"] == 0.0 and res["iou"] == 0.0 and res["fa_e6"] == 0.0 and res["pf"] == 0.0
+    assert res["n_images"] == 2 and res["niou"] == 0.0
