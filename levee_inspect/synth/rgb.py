@@ -57,12 +57,14 @@ def shade_rgb(world, s) -> np.ndarray:
     n = s.x.size
     winter = world.cfg.season == "winter"
     tab = WINTER_RGB if winter else SUMMER_RGB
-    col = np.zeros((n, 3), np.float32)
-    amp = np.zeros(n, np.float32)
+    # per-material look-up tables indexed by the uint8 material code (one gather per pixel)
+    col_lut = np.zeros((256, 3), np.float32)
+    amp_lut = np.zeros(256, np.float32)
     for code, rgb in tab.items():
-        sel = s.mat == code
-        col[sel] = rgb
-        amp[sel] = TEX_AMP[code] * (0.5 if winter and code not in (M_GRAVEL, M_ASPHALT) else 1.0)
+        col_lut[code] = rgb
+        amp_lut[code] = TEX_AMP[code] * (0.5 if winter and code not in (M_GRAVEL, M_ASPHALT) else 1.0)
+    col = col_lut[s.mat]
+    amp = amp_lut[s.mat]
     b = world.bank
     fine = b.sample(4, s.x, s.y, 0.01)
     grain = b.sample(5, s.x, s.y, 0.004)
@@ -185,7 +187,7 @@ def render_rgb(world, camera, pose_s, rng: np.random.Generator, grid_step: int =
         s = world.sample(P[:, 0], P[:, 1], P[:, 2])
         rgb = shade_rgb(world, s)
         # sRGB-like encoding with a little sensor noise
-        v = np.sqrt(rgb) * 255.0 + rng.normal(0, 1.2, rgb.shape).astype(np.float32)
+        v = np.sqrt(rgb) * 255.0 + 1.2 * rng.standard_normal(rgb.shape, dtype=np.float32)
         out[r0:r1] = np.clip(v, 0, 255).astype(np.uint8).reshape(r1 - r0, W, 3)[..., ::-1]
     return out
 

@@ -113,13 +113,11 @@ def apparent_temp_c(world, s, env: ThermalEnv | None = None) -> np.ndarray:
     env = env or ThermalEnv.from_world(world)
     n = s.x.size
     tab = env.mat_table
-    gain = np.zeros(n, np.float32)
-    night = np.zeros(n, np.float32)
-    eps = np.zeros(n, np.float32)
-    tex = np.zeros(n, np.float32)
-    for code, (g, no, e, ta) in tab.items():
-        sel = s.mat == code
-        gain[sel], night[sel], eps[sel], tex[sel] = g, no, e, ta
+    lut = np.zeros((256, 4), np.float32)
+    for code, vals in tab.items():
+        lut[code] = vals
+    props = lut[s.mat]
+    gain, night, eps, tex = (np.ascontiguousarray(props[:, i]) for i in range(4))
     nrm = world.levee.normal(s.x, s.y)
     sun_on = np.clip(nrm @ env.sun_vec, 0.0, None).astype(np.float32) if env.s_flat > 0 else np.zeros(n, np.float32)
     shade = np.zeros(n, np.float32)
