@@ -155,3 +155,30 @@ def test_truth_extrinsics_homography_matches_boresight(tiny_flight, tiny_cfg):
     seg_n = img(Hn, 519.5, 255.5) - img(Hn, 119.5, 255.5)
     ang = np.degrees(np.arctan2(seg[1], seg[0]) - np.arctan2(seg_n[1], seg_n[0]))
     assert abs(abs(ang) - tiny_cfg.extrinsic_yaw_deg) < 0.03
+
+
+def test_pos_and_truth_agree_and_nuc_delay_moves_the_camera(tiny_flight, tiny_cfg):
+    """POS interpolated at the logged thermal time finds the true exposure position; at the
+    nominal time (RGB + baseline) it is off by nuc_extra * speed: the error eq. (4) removes."""
+    from pyproj import Transformer
+
+    out, _ = tiny_flight
+    pos = _rows(out / "pos" / "trajectory.csv")
+    t = np.array([float(r["gps_time_s"]) for r in pos])
+    fw = Transformer.from_crs("EPSG:4326", "EPSG:32652", always_xy=True)
+    x, y = fw.transform(np.array([float(r["lon_deg"]) for r in pos]), np.array([float(r["lat_deg"]) for r in pos]))
+    seen_nuc = 0
+    for r in _rows(out / "truth" / "frames.csv"):
+        true_xy = np.array([float(r["imu_x_m"]), float(r["imu_y_m"])])
+        t_log = float(r["t_trigger_logged_s"])
+        at_log = np.array([np.interp(t_log, t, x), np.interp(t_log, t, y)])
+        assert np.linalg.norm(at_log - true_xy) < 0.08  # 2 cm POS noise + a few ms of tag jitter
+        t_nom = float(r["t_rgb_s"]) + tiny_cfg.trigger_baseline_s
+        at_nom = np.array([np.interp(t_nom, t, x), np.interp(t_nom, t, y)])
+        shift = np.linalg.norm(at_nom - true_xy)
+        expect = float(r["nuc_extra_s"]) * float(r["speed_mps"])
+        assert shift == pytest.approx(expect, abs=0.08)
+        if int(r["nuc_delayed"]):
+            seen_nuc += 1
+            assert shift > 0.3 * 3 * 0.5  # > 0.45 m: tens of thermal pixels at 30 m
+    assert seen_nuc >= 1
