@@ -38,15 +38,16 @@ def test_dataset_layout_and_determinism(tmp_path):
 
 def test_pairs_are_pixel_aligned(tmp_path):
     """The RGB of a pair is rendered through the thermal camera: an object edge sits on the same pixels."""
-    from levee_inspect.synth.dataset import render_sample
+    from levee_inspect.synth.dataset import render_sample, sample_scene
     from levee_inspect.synth.noise import NoiseBank
 
     bank = NoiseBank(np.random.default_rng(0))
     found = 0
     for i in range(12):
-        temp_c, haz, cold, bgr, info = render_sample(i, 7, bank)
-        if info["season"] != "summer" or not (8.0 < info["time_of_day"] < 16.0):
+        cfg, _ = sample_scene(np.random.default_rng([7, i]), 0)
+        if cfg.season != "summer" or not (8.0 < cfg.time_of_day < 16.0):
             continue
+        temp_c, haz, cold, bgr, info = render_sample(i, 7, bank)
         g = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
         tt = temp_c.astype(np.float32)
         # cross-correlate gradient magnitudes: the best shift must be (0, 0)
@@ -79,3 +80,4 @@ def test_dataset_speed_thermal_only():
         render_sample(i, 1, bank, with_rgb=False)
     per = (time.process_time() - t0) / 4
     assert per < 0.6  # CPU seconds per sample (target ~0.5 s = 2 frames/s on one core)
+
