@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import (
+from faultkit import (
     BASE_CFG,
     assert_frames_accounted,
     assert_one_line_error,
@@ -390,7 +390,7 @@ def test_bad_flight_yaml_exits_2_naming_key(cli, flight, tmp_path):
 
 def test_debug_shows_the_traceback(tmp_path):
     """Without --debug one line; with --debug the traceback (subprocess: real stderr)."""
-    from conftest import run_sub
+    from faultkit import run_sub
 
     empty = tmp_path / "empty"
     empty.mkdir()

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import (
+from faultkit import (
     assert_frames_accounted,
     full_args,
     li_cmd,

@@ -12,7 +12,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import BASE_CFG, assert_one_line_error, noseg_args
+from faultkit import BASE_CFG, assert_one_line_error, noseg_args
 
 MARK = "PWNED_MARKER"
 
@@ -154,7 +154,7 @@ def test_text_from_files_is_escaped_in_kml_and_html(tmp_path):
 
 def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
     """File names with XML specials and non-ASCII letters, end to end: escaped and intact in the KML."""
-    from conftest import full_args, need_weights
+    from faultkit import full_args, need_weights
 
     need_weights()
     th = flight / "thermal"
