@@ -93,7 +93,9 @@ def test_hazard_polygon_projects_onto_its_mask(tiny_flight):
     from pyproj import Transformer
 
     out, _ = tiny_flight
-    rig = yaml.safe_load(open("configs/rigs/aa450_vuepro.yaml"))
+    from pathlib import Path
+
+    rig = yaml.safe_load((Path(__file__).resolve().parents[3] / "configs" / "rigs" / "aa450_vuepro.yaml").read_text())
     cam = CameraModel.from_dict(rig["thermal"])
     fw = Transformer.from_crs("EPSG:4326", "EPSG:32652", always_xy=True)
     gj = json.loads((out / "truth" / "hazards.geojson").read_text())
