@@ -17,7 +17,9 @@ Row (JSON-serialisable; lists for arrays):
 Skip record: {file, camera ("thermal" | "rgb"), reason}.
 
 Rules: a thermal file is used only if it is not byte-identical to the previous thermal frame in
-trigger order (a NUC-frozen camera repeats its last frame; skipped with that reason), has a trigger,
+trigger order (a NUC-frozen camera repeats its last frame; skipped with that reason), is radiometric
+unless flight.yaml says thermal_format: auto (an 8-bit JPEG, e.g. an R-JPEG stripped of its
+radiometric segments, is skipped with that reason), has a trigger,
 passes thermal.check_thermal (empty, wrong dtype, truncated; no pixel decoding), has a POS pose
 at its trigger time (inside the trajectory, not in a gap) and an RGB partner. The partner is the
 usable RGB frame nearest in trigger time, within max_pair_dt_s. Frames in = rows + skipped: every
@@ -145,6 +147,14 @@ def build_frame_table(
             xyz, roll, pitch, yaw, vel = trajectory.pose_at(trig.gps_time_s)
         except FrameSkip as exc:
             skipped.append({"file": str(p), "camera": "thermal", "reason": _reason(exc)})
+            continue
+        declared = getattr(flight, "thermal_format", "auto")
+        if kind == "jpeg_8bit" and declared != "auto":
+            # e.g. an R-JPEG whose radiometric APP segments a photo tool dropped: grey levels, no temperatures
+            skipped.append({"file": str(p), "camera": "thermal",
+                            "reason": f"not radiometric (8-bit JPEG without FLIR/DJI radiometric data) in a flight "
+                                      f"declared thermal_format: {declared} (set thermal_format: auto to accept "
+                                      f"grey levels)"})
             continue
         if dup_of is not None:
             skipped.append({"file": str(p), "camera": "thermal",

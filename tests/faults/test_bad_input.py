@@ -119,14 +119,57 @@ def test_damaged_thermal_jpeg_is_skipped_rest_processed(cli, flight, tmp_path, k
     assert _enhanced_ok(rec) == 4
 
 
-def test_intact_8bit_thermal_jpeg_is_accepted_with_warning_or_skipped_when_radiometry_required(cli, flight,
-                                                                                                tmp_path):
+def _set_thermal_format(flight: Path, fmt: str) -> None:
+    fy = flight / "flight.yaml"
+    fy.write_text(fy.read_text().replace("thermal_format: flir_tiff", f"thermal_format: {fmt}"))
+
+
+def test_8bit_thermal_jpeg_skipped_in_a_radiometric_flight_accepted_with_auto(cli, flight, tmp_path):
+    """flight.yaml declares flir_tiff: an 8-bit JPEG has no temperatures and is skipped with the
+    reason; thermal_format: auto accepts its grey levels (warning in the entry's meta), and
+    enhance.allow_non_radiometric=false skips it again."""
     _rename_thermal(flight, VICTIM, f"{VICTIM}.jpg", _thermal_jpeg(flight))
-    rec, _ = _run_recoverable(cli, flight, tmp_path)
-    assert _enhanced_ok(rec) == 5  # default: accepted (grey levels), the warning is in the entry's meta
+    rec, res = _run_recoverable(cli, flight, tmp_path)
+    hit = _assert_skipped_named(rec, res, VICTIM, "not radiometric", "thermal_format: flir_tiff")
+    assert hit["stage"] == "ingest"
+    _set_thermal_format(flight, "auto")
+    rec, _ = _run_recoverable(cli, flight, tmp_path / "auto")
+    assert _enhanced_ok(rec) == 5 and not rec["skipped"]
     rec2, res2 = _run_recoverable(cli, flight, tmp_path / "strict", "enhance",
                                   "--set", "enhance.allow_non_radiometric=false")
-    _assert_skipped_named(rec2, res2, VICTIM, "non-radiometric")
+    hit = _assert_skipped_named(rec2, res2, VICTIM, "non-radiometric")
+    assert hit["stage"] == "enhance"
+
+
+def _strip_flir_app1(data: bytes) -> bytes:
+    """Drop every APP1 "FLIR" segment (the radiometric block) of a JPEG, keep everything else."""
+    out, i = bytearray(data[:2]), 2
+    while i + 4 <= len(data) and data[i] == 0xFF and data[i + 1] not in (0xDA, 0xD9):
+        n = struct.unpack(">H", data[i + 2:i + 4])[0]
+        seg = data[i:i + 2 + n]
+        if not (data[i + 1] == 0xE1 and seg[4:9] == b"FLIR\x00"):
+            out += seg
+        i += 2 + n
+    return bytes(out + data[i:])
+
+
+@pytest.mark.shared
+def test_real_rjpeg_stripped_of_its_radiometric_block_is_skipped(cli, flight, tmp_path):
+    from faultkit import SHARED
+
+    from levee_inspect.io.thermal import detect_thermal_kind
+
+    src = SHARED / "thermal_rjpeg_samples" / "read_thermal_py_cc0" / "flir_example.jpg"
+    if not src.is_file():
+        pytest.skip(f"shared dataset absent: {src}")
+    real = src.read_bytes()
+    stripped = _strip_flir_app1(real)
+    assert len(stripped) < len(real)
+    _set_thermal_format(flight, "flir_rjpeg")
+    _rename_thermal(flight, VICTIM, f"{VICTIM}.jpg", stripped)
+    assert detect_thermal_kind(flight / "thermal" / f"{VICTIM}.jpg") == "jpeg_8bit"
+    rec, res = _run_recoverable(cli, flight, tmp_path, "ingest")
+    _assert_skipped_named(rec, res, VICTIM, "not radiometric", "thermal_format: flir_rjpeg")
 
 
 def _flir_app1_without_fff(jpg: bytes) -> bytes:
