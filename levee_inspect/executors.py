@@ -76,6 +76,25 @@ def run_frame_task(task: dict) -> dict:
             "seconds": time.perf_counter() - t0, "meta": man.get("meta", meta), "hit": False}
 
 
+def run_frame_batch(tasks: list[dict]) -> list[dict]:
+    """Run a batch of frames of one stage in one process: the stage may prefetch the whole
+    batch first (e.g. one batched network call), then each frame is published on its own, so
+    a crash mid-batch still keeps the frames already published."""
+    todo = []
+    from levee_inspect.cache import Cache
+
+    for t in tasks:
+        if Cache(t["cache_root"]).lookup(t["stage"], t["key"]) is None:
+            todo.append(t)
+    if len(todo) > 1:
+        inst = _stage_instance(todo[0])
+        try:
+            inst.prefetch([(t["frame"], {k: Path(v) for k, v in t["inputs"].items()}) for t in todo])
+        except Exception:  # noqa: BLE001 - the per-frame path below reports the problem frame by frame
+            inst.drop_prefetch()
+    return [run_frame_task(t) for t in tasks]
+
+
 class Executor:
     name = "base"
 

@@ -66,8 +66,18 @@ class FrameStage(Stage, ABC):
     level: ClassVar[str] = "frame"
     frames_from: ClassVar[str] = ""
 
+    # frames handed to one worker at a time; > 1 lets prefetch() batch the work (a network)
+    batch_frames: ClassVar[int] = 1
+
     def setup(self, ctx: Any) -> None:
         """Called once per worker process before its first frame (load models here)."""
+
+    def prefetch(self, frames: list[tuple[str, dict]]) -> None:
+        """Optionally compute a whole batch at once before run_frame is called on each frame
+        of it (frames: (frame_id, inputs)); run_frame must still work without it."""
+
+    def drop_prefetch(self) -> None:
+        """Forget anything prefetch() kept (called when prefetching a batch failed)."""
 
     @abstractmethod
     def run_frame(self, frame_id: str, inputs: dict[str, Any], out_dir: Path) -> dict:

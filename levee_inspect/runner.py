@@ -25,7 +25,7 @@ from typing import Any
 from levee_inspect.cache import Cache, digest_files
 from levee_inspect.config import ResolvedConfig, canonical_json, sha256_json
 from levee_inspect.errors import ConfigError, InputError
-from levee_inspect.executors import iter_progress, make_executor, run_frame_task
+from levee_inspect.executors import iter_progress, make_executor, run_frame_batch, run_frame_task
 from levee_inspect.pipeline import Pipeline, Stage
 
 SCHEMA = 1
@@ -309,8 +309,13 @@ class Runner:
                 "stage": node.cls.name, "stage_ref": stage_ref, "config_json": config_json, "frame": fid,
                 "key": key, "inputs": paths, "cache_root": str(self.cache.root), "runtime": self.settings.runtime(),
             })
-        for res in iter_progress(executor.map(run_frame_task, tasks), len(tasks), desc=sid,
-                                 enabled=self.settings.progress):
+        bs = max(1, int(getattr(node.cls, "batch_frames", 1)))
+        if bs == 1:
+            stream = executor.map(run_frame_task, tasks)
+        else:
+            batches = [tasks[i:i + bs] for i in range(0, len(tasks), bs)]
+            stream = (r for batch in executor.map(run_frame_batch, batches) for r in batch)
+        for res in iter_progress(stream, len(tasks), desc=sid, enabled=self.settings.progress):
             results[res["frame"]] = res
             rep.frames_computed += 1
         fs_frames: dict[str, Path] = {}

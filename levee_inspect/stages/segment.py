@@ -36,6 +36,7 @@ class Segment(FrameStage):
     inputs = ("enhanced",)
     frames_from = "enhanced"
     code_modules = ("levee_inspect.models.dnanet", "levee_inspect.models.infer", "levee_inspect.imaging.regions")
+    batch_frames = 4  # one batched DNA-Net call per 4 frames (SegmentRunner batches them)
 
     def setup(self, ctx) -> None:
         from levee_inspect.models.infer import SegmentRunner
@@ -47,13 +48,24 @@ class Segment(FrameStage):
             threads = 1  # one thread per worker process: the workers share the cores
         self.runner = SegmentRunner(path, device=(ctx or {}).get("device", "cpu"), threads=threads, bf16=bf16)
 
+    def prefetch(self, frames) -> None:
+        if not hasattr(self, "runner"):
+            self.setup({})
+        imgs = [cv2.imread(str(Path(inp["enhanced"]) / "enhanced.png"), cv2.IMREAD_GRAYSCALE) for _f, inp in frames]
+        self._probs = dict(zip([f for f, _ in frames], self.runner.predict(imgs), strict=True))
+
+    def drop_prefetch(self) -> None:
+        self._probs = {}
+
     def run_frame(self, frame_id: str, inputs, out_dir: Path) -> dict:
         from levee_inspect.imaging.regions import label_regions
 
         if not hasattr(self, "runner"):
             self.setup({})
-        img = cv2.imread(str(Path(inputs["enhanced"]) / "enhanced.png"), cv2.IMREAD_GRAYSCALE)
-        prob = self.runner.predict([img])[0]
+        prob = getattr(self, "_probs", {}).pop(frame_id, None)
+        if prob is None:
+            img = cv2.imread(str(Path(inputs["enhanced"]) / "enhanced.png"), cv2.IMREAD_GRAYSCALE)
+            prob = self.runner.predict([img])[0]
         mask = prob > self.config.threshold
         regions, labels = label_regions(mask)
         keep = [r for r in regions if r.area_px >= self.config.min_area_px]

@@ -122,3 +122,20 @@ class Square2(Square):
     """The same stage after a behaviour change (version bump)."""
 
     version = "2"
+
+
+class BatchSquare(Square):
+    """Square, with frames handed over in batches of 2 and computed in prefetch()."""
+
+    batch_frames = 2
+
+    def prefetch(self, frames):
+        self._pre = {f: float(json.loads((Path(inp["src"]) / "rows.json").read_text())[f]) for f, inp in frames}
+
+    def drop_prefetch(self):
+        self._pre = {}
+
+    def run_frame(self, frame_id, inputs, out_dir):
+        pre = getattr(self, "_pre", {}).pop(frame_id, None)
+        meta = super().run_frame(frame_id, inputs, out_dir)
+        return dict(meta, prefetched=pre is not None)

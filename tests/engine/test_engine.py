@@ -166,3 +166,22 @@ def test_truth_folder_never_enters_the_flight_digest(flight, tmp_path):
     r2 = make_runner(flight, tmp_path).run()
     assert keys(r1) == keys(r2)
     shutil.rmtree(flight / "truth")
+
+
+@pytest.mark.parametrize("executor", ["serial", "process"])
+def test_batched_frame_stage_prefetches_and_matches_unbatched(flight, tmp_path, executor):
+    reg = dict(sf.REGISTRY, square=f"{sf.__name__}:BatchSquare")
+    r = make_runner(flight, tmp_path, registry=reg, executor=executor, workers=2)
+    rec = r.run()
+    fs = r.artifacts["square"]
+    assert sum(fs.meta[f]["prefetched"] for f in fs.order) == 4  # batches (f0,f1) (f2,f3) prefetched, f4 alone
+    assert (tmp_path / "out" / "report.txt").read_text() == "report: 55.0\n"
+    assert rec["stages"]["square"]["frames_computed"] == 5
+
+
+def test_batched_stage_crash_mid_batch_keeps_published_frames(flight, tmp_path):
+    reg = dict(sf.REGISTRY, square=f"{sf.__name__}:BatchSquare")
+    with pytest.raises(RuntimeError):
+        make_runner(flight, tmp_path, registry=reg, fail_at_frame="f3").run()
+    r = make_runner(flight, tmp_path, registry=reg).run()
+    assert r["stages"]["square"]["frames_cached"] == 3
