@@ -191,3 +191,18 @@ def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
             assert new not in kml  # only in escaped form in the file
     page = (out / "report.html").read_text(encoding="utf-8")
     assert "<b>&" not in page and html.escape(hostile.name, quote=True) in page
+
+
+def test_symlink_in_out_cannot_redirect_a_deliverable(cli, flight, tmp_path):
+    """A link planted in --out (hazards.csv -> a file elsewhere) is refused, not written through."""
+    from faultkit import full_args, need_weights
+
+    need_weights()
+    victim = tmp_path / "elsewhere.txt"
+    victim.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "hazards.csv").symlink_to(victim)
+    res = cli(*full_args(flight, out, tmp_path / "cache"))
+    assert_one_line_error(res, 1, "refusing to write outside the output folder", "hazards.csv")
+    assert victim.read_text() == "keep me"
