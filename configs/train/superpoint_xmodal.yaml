@@ -1,6 +1,5 @@
-# Recipe of the shipped levee_inspect/models/weights/superpoint_xmodal.pt
-# (`levee-inspect train-superpoint --out runs/sp -c configs/train/superpoint_xmodal.yaml`, or `make train-superpoint`).
-# Data: the `train` pairs of ../shared/datasets/registration_split.tsv (the loader refuses `eval` pairs),
+# Phase 1 of the shipped weights (see docs/registration.md): real train pairs + mono thermal frames,
+# sampled correspondences only, small view shifts. Superseded by configs/train/superpoint.yaml (the recipe).
 # single-modality thermal frames (HIT-UAV nadir, M2ED facade) with a random intensity remap as the second view,
 # and simulated aligned pairs from `levee-inspect synth-dataset` when synth_dir is set.
 widths: [16, 32, 64, 64, 128]

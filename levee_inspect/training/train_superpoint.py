@@ -150,6 +150,9 @@ def train(cfg: TrainConfig, out_dir: Path, log=print) -> dict:
     real = read_split(root, "train")
     synth = []
     for d in ([cfg.synth_dir] if cfg.synth_dir else []) + list(cfg.synth_dirs):
+        if not (Path(d) / "pairs").is_dir():
+            log(f"warning: no simulated pairs in {d} (run levee-inspect synth-dataset first); skipping it")
+            continue
         synth += synth_pairs(Path(d))
     synth = synth[: cfg.synth_max_pairs]
     mono = mono_thermal_images(root) if cfg.mono_prob > 0 else []
