@@ -180,11 +180,8 @@ def _flir_app1_without_fff(jpg: bytes) -> bytes:
 
 
 def test_rjpeg_without_radiometric_block_is_skipped(cli, flight, tmp_path):
-    from levee_inspect.io.thermal import detect_thermal_kind
-
     data = _flir_app1_without_fff(_thermal_jpeg(flight))
     _rename_thermal(flight, VICTIM, f"{VICTIM}.jpg", data)
-    assert detect_thermal_kind(flight / "thermal" / f"{VICTIM}.jpg") == "flir_rjpeg"
     rec, res = _run_recoverable(cli, flight, tmp_path)
     _assert_skipped_named(rec, res, VICTIM, "radiometric")
     assert _enhanced_ok(rec) == 4

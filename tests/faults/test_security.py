@@ -153,7 +153,8 @@ def test_text_from_files_is_escaped_in_kml_and_html(tmp_path):
 
 
 def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
-    """File names with XML specials and non-ASCII letters, end to end: escaped and intact in the KML."""
+    """File names with XML specials and non-ASCII letters, end to end: escaped and intact in the KML.
+    Then a symlink planted in --out cannot redirect a deliverable."""
     from faultkit import full_args, need_weights
 
     need_weights()
@@ -192,17 +193,14 @@ def test_hostile_file_names_through_the_full_pipeline(cli, flight, tmp_path):
     page = (out / "report.html").read_text(encoding="utf-8")
     assert "<b>&" not in page and html.escape(hostile.name, quote=True) in page
 
-
-def test_symlink_in_out_cannot_redirect_a_deliverable(cli, flight, tmp_path):
-    """A link planted in --out (hazards.csv -> a file elsewhere) is refused, not written through."""
-    from faultkit import full_args, need_weights
-
-    need_weights()
+    # a link planted in --out (hazards.csv -> a file elsewhere) is refused, not written through;
+    # the rerun is all cache hits, so only delivery is exercised
     victim = tmp_path / "elsewhere.txt"
     victim.write_text("keep me")
-    out = tmp_path / "out"
-    out.mkdir()
-    (out / "hazards.csv").symlink_to(victim)
-    res = cli(*full_args(flight, out, tmp_path / "cache"))
+    out2 = tmp_path / "out2"
+    out2.mkdir()
+    (out2 / "hazards.csv").symlink_to(victim)
+    res = cli(*full_args(hostile, out2, tmp_path / "cache"))
     assert_one_line_error(res, 1, "refusing to write outside the output folder", "hazards.csv")
     assert victim.read_text() == "keep me"
+
