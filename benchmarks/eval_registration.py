@@ -161,6 +161,7 @@ def main() -> None:
     ap.add_argument("--weights", type=Path, default=None, help="SuperPoint weights (default: shipped)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--skip-real", action="store_true", help="only the simulated pairs (c)")
     args = ap.parse_args()
     if not (DATASETS / "registration_split.tsv").is_file():
         sys.exit(f"datasets not found at {DATASETS}")
@@ -182,9 +183,10 @@ def main() -> None:
             print(f"skipping {m}: {exc}", flush=True)
     args.methods = usable
     res: dict = {"params": PARAMS, "seed": args.seed, "success_px": SUCCESS_PX}
-    res["m2ed"] = run_m2ed(args.methods)
-    pairs = eval_split_pairs()
-    res["eval_all"] = run_warped(pairs, args.methods, args.seed, "eval LLVIP+RoadScene")
+    pairs = [] if args.skip_real else eval_split_pairs()
+    res["m2ed"] = {} if args.skip_real else run_m2ed(args.methods)
+    if pairs:
+        res["eval_all"] = run_warped(pairs, args.methods, args.seed, "eval LLVIP+RoadScene")
     for ds in sorted({p[0] for p in pairs}):
         res[f"eval_{ds}"] = {}
         for m, r in res["eval_all"].items():
