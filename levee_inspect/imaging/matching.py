@@ -7,11 +7,12 @@ FeatureBackend                      interface: .name, .binary, .detect_and_descr
                                     -> (keypoints (N, 2) float32 (x, y) px, descriptors (N, D) float32 (uint8 for
                                     binary backends), scores (N,) float32)
 get_backend(name, **kw) -> FeatureBackend       name in BACKENDS = ("superpoint", "sift", "orb", "akaze")
-SuperPointBackend(weights=None, max_keypoints=1024, detection_threshold=0.002)  (shipped weights by default)
+SuperPointBackend(weights=None, max_keypoints=1024, detection_threshold=0.002, keypoints="detector"|"grid")
+                                    (shipped weights by default; "grid": the best pixel of every 8x8 cell)
 OpenCVBackend(name, max_keypoints=4000)          sift | orb | akaze
 ratio_match(desc_a, desc_b, ratio=0.9, binary=False, mutual=False) -> (M, 2) int64 index pairs (i_a, i_b)
     nearest neighbour kept only if d1 / d2 < ratio (L2, or Hamming for binary descriptors)
-slope_angles_deg(pts_t, pts_r, offset_x) -> (M,) float64 eq. 2 angles in degrees, in (-90, 90]
+slope_angles_deg(pts_t, pts_r, offset_x) -> (M,) float64 eq. 2 angles in degrees (arctan2, (-180, 180])
 slope_consistency(pts_t, pts_r, max_dev_deg=5.0, offset_x=None, bin_deg=1.0) -> (M,) bool keep-mask
 estimate_transform(pts_t, pts_r, model="homography", ransac="usac_magsac", thresh_px=3.0)
     -> (H (3, 3) float64 thermal -> rgb or None, inlier mask (M,) bool)
@@ -27,7 +28,8 @@ register_pair(thermal_gray, rgb, method="superpoint", model="homography", ratio=
     no corner more than refine_max_px (matched-scale px) and passes the checks (recorded as "refined").
 MatchReport (dict subclass): H (3x3 list, thermal px -> px of the RGB image AS GIVEN), n_matches, n_inliers,
     method_used, fallbacks (list of {"step", "ok", "reasons", ...}), ok, plus the inlier points
-    ("inliers_t", "inliers_r", lists of (x, y), in full-resolution RGB px) for pooled_least_squares.
+    ("inliers_t" thermal px, "inliers_r" px of the RGB image as given, lists of (x, y)) for
+    pooled_least_squares, and rgb_scale (the factor the RGB was resized by for matching).
 corner_error_px(H_est, H_true, width, height) -> mean distance of the 4 thermal corners mapped by H_est vs
     H_true, measured back in thermal px (H_true^-1 H_est), the metric of the benchmark.
 
