@@ -108,10 +108,39 @@ def _corner_dev_px(H_a: np.ndarray, H_b: np.ndarray, info: dict) -> float:
     return float(np.linalg.norm(apply_h(H_a, c) - apply_h(H_b, c), axis=1).mean() * _g_ratio(info))
 
 
+def _area_based(step: str, gray: np.ndarray, bgr: np.ndarray, f: float, prior_dec: np.ndarray, cfg, prev) -> dict:
+    """Mutual information (or ECC) on the pair at the thermal GSD, started from the prior.
+    Returns a register_pair-like report whose H maps thermal px -> decoded RGB px."""
+    from levee_inspect.imaging.matching import assess_transform, ecc_align
+    from levee_inspect.imaging.mutual_info import mi_align
+
+    rs = cv2.resize(bgr, None, fx=f, fy=f, interpolation=cv2.INTER_AREA) if f != 1.0 else bgr
+    Sf = scale_h(f)
+    rep = {"step": step, "H": None, "ok": False, "n_matches": prev["n_matches"], "n_inliers": prev["n_inliers"],
+           "method_used": prev.get("method_used"), "inliers_t": [], "inliers_r": []}
+    if step == "mi":
+        r = mi_align(gray, rs, Sf @ prior_dec, search_px=cfg.mi_search_px, search_deg=cfg.mi_search_deg)
+        ok, reasons = r["ok"], list(r["reasons"])
+        rep.update(nmi=r["nmi"], nmi_prior=r["nmi_prior"], params=r["params"])
+        H = r["H"]
+    else:
+        H, score = ecc_align(gray, cv2.cvtColor(rs, cv2.COLOR_BGR2GRAY) if rs.ndim == 3 else rs, init_H=Sf @ prior_dec,
+                             model="homography")
+        ok, reasons = (H is not None and score >= 0.2), ([] if H is not None and score >= 0.2 else
+                                                         [f"ECC correlation {score:.3f} < 0.2"])
+    if ok:
+        ok2, why = assess_transform(H, None, gray.shape, rs.shape[:2])
+        ok, reasons = ok and ok2, reasons + why
+    rep["reasons"] = reasons
+    if ok:
+        rep.update(H=np.linalg.inv(Sf) @ H, ok=True, method_used=step)
+    return rep
+
+
 def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, cfg) -> dict:
     """Pool the inliers of cfg.n_pairs matched pairs into one thermal->full-res-RGB transform.
     Returns a JSON-able dict (H_thermal_to_rgb, delta_t_std_s, pairs, residuals, fallbacks)."""
-    from levee_inspect.imaging.matching import assess_transform, pooled_least_squares, register_pair
+    from levee_inspect.imaging.matching import BACKENDS, assess_transform, pooled_least_squares, register_pair
 
     rig = info.get("rig_extrinsics") or {}
     if cfg.use_rig_extrinsics and rig.get("H_thermal_to_rgb") is not None:
@@ -125,11 +154,21 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         bgr, red, f = rgb_for_matching(row, info)
         prior_full = prior_homography(row, info, lidar_dir)
         S = scale_h(1.0 / red)  # full-res RGB px -> decoded px
+        # chain: the feature backends (network, then classical), then mutual information,
+        # then ECC, then the prior; the first measured transform that passes the checks wins
+        feats = tuple(m for m in cfg.fallback if m in BACKENDS)
         rep = register_pair(gray, bgr, method=cfg.method, model=cfg.model, ratio=cfg.ratio,
                             slope_deg=cfg.slope_deg or None, prior_H=S @ prior_full, rgb_scale_to_thermal=f,
-                            ransac=cfg.ransac, thresh_px=cfg.thresh_px, fallback=tuple(cfg.fallback))
+                            ransac=cfg.ransac, thresh_px=cfg.thresh_px, fallback=feats)
+        steps = list(rep["fallbacks"])
+        for step in (x for x in cfg.fallback if x in ("mi", "ecc")):
+            if rep["ok"] and _corner_dev_px(np.linalg.inv(S) @ np.asarray(rep["H"]), prior_full, info) \
+                    <= cfg.max_prior_dev_px:
+                break
+            rep = _area_based(step, gray, bgr, f, S @ prior_full, cfg, rep)
+            steps.append({k: v for k, v in rep.items() if k in ("step", "ok", "reasons", "nmi", "nmi_prior", "params")})
         rec = {"frame": row["stem"], "delta_t_s": row["delta_t_s"], "method": rep["method_used"], "ok": bool(rep["ok"]),
-               "n_matches": int(rep["n_matches"]), "n_inliers": int(rep["n_inliers"]), "steps": rep["fallbacks"]}
+               "n_matches": int(rep["n_matches"]), "n_inliers": int(rep["n_inliers"]), "steps": steps}
         pairs.append(rec)
         if rep["ok"] and rep["H"] is not None:
             # physical plausibility: a rigid mount cannot be far from its nominal geometry
@@ -145,7 +184,7 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
             pts_r_full = apply_h(S_inv, np.asarray(rep["inliers_r"]))
             sets.append((np.asarray(rep["inliers_t"], dtype=np.float64), pts_r_full))
         elif rep["ok"] and rep["H"] is not None:
-            # a transform without point sets (ECC): sample it on a grid so it can be pooled
+            # a transform without point sets (MI, ECC): sample it on a grid so it can be pooled
             g = np.mgrid[0:gray.shape[1]:64, 0:gray.shape[0]:64].reshape(2, -1).T.astype(np.float64)
             Hf = np.linalg.inv(S) @ np.asarray(rep["H"], dtype=np.float64)
             sets.append((g, apply_h(Hf, g)))
@@ -159,11 +198,15 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         pts_r = np.concatenate([s[1] for s in sets])
         g_ratio = _g_ratio(info)  # residuals in thermal px: RGB px x RGB GSD / thermal GSD
         if len(sets) > 2:
-            # consensus: a pair whose inliers disagree with the pooled fit is dropped, then refit
-            per = [float(np.median(np.linalg.norm(apply_h(H, s[0]) - s[1], axis=1))) for s in sets]
-            med = float(np.median(per))
-            keep = [k for k, v in enumerate(per) if v <= max(3.0 * med, cfg.thresh_px / g_ratio)]
-            if len(keep) < len(sets):
+            # consensus: each pair's own fit against the median of all pairs' corner positions;
+            # a pair farther than consensus_px (thermal px) from it is dropped, then refit
+            w_t, h_t = int(info["thermal_cam"]["width"]), int(info["thermal_cam"]["height"])
+            corners = np.array([[0, 0], [w_t - 1, 0], [w_t - 1, h_t - 1], [0, h_t - 1]], dtype=np.float64)
+            own = [apply_h(pooled_least_squares([st], model=cfg.model), corners) for st in sets]
+            med_c = np.median(np.stack(own), axis=0)
+            dev = [float(np.linalg.norm(o - med_c, axis=1).mean() * g_ratio) for o in own]
+            keep = [k for k, v in enumerate(dev) if v <= cfg.consensus_px]
+            if keep and len(keep) < len(sets):
                 fallbacks.append({"step": "consensus", "ok": True,
                                   "reasons": [f"dropped {len(sets) - len(keep)} pair(s) disagreeing with the others"]})
                 sets = [sets[k] for k in keep]

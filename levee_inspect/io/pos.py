@@ -201,7 +201,17 @@ class Trajectory:
         self.check_time(t_s)
         t = float(t_s)
         xyz = np.array([np.interp(t, self.t_s, self.xyz_w[:, k]) for k in range(3)])
-        vel = np.array([np.interp(t, self.t_s, self._vel[:, k]) for k in range(3)])
+        # velocity as the mean over a 1 s window: the POS position noise (cm) differentiated over
+        # single 50 ms steps would give tenths of m/s of noise, while the time-offset compensation
+        # needs the motion over the 0.1-0.6 s a NUC pause lasts
+        half = 0.5
+        t0, t1 = max(self.t_s[0], t - half), min(self.t_s[-1], t + half)
+        if t1 - t0 > 1e-6:
+            a = np.array([np.interp(t0, self.t_s, self.xyz_w[:, k]) for k in range(3)])
+            b = np.array([np.interp(t1, self.t_s, self.xyz_w[:, k]) for k in range(3)])
+            vel = (b - a) / (t1 - t0)
+        else:
+            vel = np.array([np.interp(t, self.t_s, self._vel[:, k]) for k in range(3)])
         yaw, pitch, roll = self._slerp([t]).as_euler("ZYX", degrees=True)[0]
         return xyz, float(roll), float(pitch), float(yaw % 360.0), vel
 

@@ -26,7 +26,13 @@ class ExtrinsicsConfig(StageConfig):
     thresh_px: float = Field(3.0, gt=0)
     n_pairs: int = Field(4, ge=1, le=64, description="pairs pooled (paper: 4); spread along the flight")
     candidates: int = Field(16, ge=1, description="frames examined for texture when choosing the pairs")
-    fallback: tuple[str, ...] = ("sift", "ecc", "prior")
+    fallback: tuple[str, ...] = Field(("sift", "mi", "ecc", "prior"),
+                                      description="after the network: classical features, mutual information, "
+                                                  "ECC, the rig prior (in this order)")
+    consensus_px: float = Field(8.0, gt=0, description="drop a pair whose transform is this far (thermal px) "
+                                                        "from the median of all pairs")
+    mi_search_px: float = Field(25.0, gt=0, description="MI search range around the prior (thermal px)")
+    mi_search_deg: float = Field(1.5, ge=0, description="MI rotation search range (deg)")
     dt_tolerance_s: float = Field(0.05, ge=0, description="calibration pairs have |dt - median dt| below this")
     max_prior_dev_px: float = Field(40.0, gt=0, description="reject a pair's transform this far (mean corner "
                                     "distance, thermal px) from the rig's nominal mounting")
