@@ -62,6 +62,25 @@ class Cache:
         (self.root / "runs").mkdir(parents=True, exist_ok=True)
         self._hash_memo: dict | None = None
 
+    def sweep_tmp(self) -> int:
+        """Remove temp dirs left by runs that died (named <pid>-<uuid>; the pid is gone)."""
+        n = 0
+        for d in (self.root / "tmp").iterdir():
+            pid = d.name.split("-", 1)[0]
+            if d.name.startswith("trash-") or not pid.isdigit():
+                if d.name.startswith("trash-"):
+                    shutil.rmtree(d, ignore_errors=True)
+                    n += 1
+                continue
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                shutil.rmtree(d, ignore_errors=True)
+                n += 1
+            except PermissionError:
+                continue
+        return n
+
     # --- entries ----------------------------------------------------------------------
     def entry_dir(self, stage: str, key: str) -> Path:
         return self.root / "objects" / stage / key[:2] / key

@@ -183,6 +183,7 @@ class Runner:
         t_start = time.time()
         run_id = time.strftime("%Y%m%dT%H%M%S", time.gmtime(t_start)) + "-" + uuid.uuid4().hex[:6]
         order = self.pipeline.until(self.settings.until) if self.settings.until else list(self.pipeline.order)
+        self.cache.sweep_tmp()  # debris of runs that were killed
         executor = None
         try:
             for sid in order:

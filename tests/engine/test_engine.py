@@ -185,3 +185,17 @@ def test_batched_stage_crash_mid_batch_keeps_published_frames(flight, tmp_path):
         make_runner(flight, tmp_path, registry=reg, fail_at_frame="f3").run()
     r = make_runner(flight, tmp_path, registry=reg).run()
     assert r["stages"]["square"]["frames_cached"] == 3
+
+
+def test_temp_debris_of_dead_runs_is_swept(flight, tmp_path):
+    import subprocess
+
+    p = subprocess.Popen(["true"])
+    p.wait()
+    dead = tmp_path / "cache" / "tmp" / f"{p.pid}-deadbeef"
+    dead.mkdir(parents=True)
+    (dead / "half.bin").write_bytes(b"x" * 10)
+    mine = tmp_path / "cache" / "tmp" / f"{__import__('os').getpid()}-alive"
+    mine.mkdir()
+    make_runner(flight, tmp_path).run()
+    assert not dead.exists() and mine.exists()
