@@ -11,8 +11,9 @@
     "pos": the trajectory's velocity vector at the trigger times (handles wind crab, where
            the heading is not the track, and speed changes).
   Both displacements are projected into the thermal image axes (our images are not north-up:
-  their top points forward), so the shift is s = -(R_wc^T d_w)[:2] / GSD in thermal px and
-  the thermal->RGB map of frame i is H_i = H_cal . T(-s).
+  their top points forward; imaging/timeoffset.py has eq. 4 literally, for north-up images),
+  so the shift is s = -(R_wc^T d_w)[:2] / GSD in thermal px and the thermal->RGB map of
+  frame i is H_i = H_cal . T(-s).
 - `sample_raster_through_pixels`: LiDAR rasters seen through given pixels of a camera
   (used for the paper's point-cloud image, cropped like the RGB).
 """
@@ -45,14 +46,15 @@ def ground_homography(cam_t, pose_t, cam_r, pose_r, ground_z: float) -> np.ndarr
     return H
 
 
-def displacement_w(mode: str, dt_s: float, speed_mps: float, yaw_deg: float, velocity_w) -> np.ndarray:
-    """(3,) world displacement of the UAV over dt_s (eq. 4 reading or POS velocity)."""
+def velocity_for_mode(mode: str, speed_mps: float, yaw_deg: float, velocity_w) -> np.ndarray:
+    """(3,) ground velocity the compensation assumes: eq. 4 (speed along the heading), the POS
+    velocity vector, or none."""
     if mode == "eq4":
         th = np.radians(yaw_deg)
-        return np.array([np.sin(th), np.cos(th), 0.0]) * speed_mps * dt_s
+        return np.array([np.sin(th), np.cos(th), 0.0]) * speed_mps
     if mode == "pos":
         v = np.asarray(velocity_w, dtype=np.float64)
-        return np.array([v[0], v[1], 0.0]) * dt_s
+        return np.array([v[0], v[1], 0.0])
     if mode == "none":
         return np.zeros(3)
     raise ValueError(f"unknown time-offset mode {mode!r} (allowed: eq4, pos, none)")
@@ -60,14 +62,18 @@ def displacement_w(mode: str, dt_s: float, speed_mps: float, yaw_deg: float, vel
 
 def time_offset_shift_px(mode: str, dt_i_s: float, dt_std_s: float, speed_mps: float, yaw_deg: float,
                          velocity_w, R_wc, gsd_m: float) -> np.ndarray:
-    """(2,) image shift (du, dv) in thermal px of the ground of frame i vs the calibration."""
-    d_w = displacement_w(mode, dt_i_s - dt_std_s, speed_mps, yaw_deg, velocity_w)
-    d_c = np.asarray(R_wc, dtype=np.float64).T @ d_w
-    return -d_c[:2] / gsd_m
+    """(2,) image shift (du, dv) in thermal px of the ground of frame i vs the calibration: the
+    displacement over dt_i - dt_std projected into the thermal image axes
+    (imaging.timeoffset.pos_shift_px), with the motion of the chosen mode."""
+    from levee_inspect.imaging.timeoffset import pos_shift_px
+
+    d_m, d_n = pos_shift_px(dt_i_s, dt_std_s, velocity_for_mode(mode, speed_mps, yaw_deg, velocity_w), R_wc, gsd_m)
+    return -np.array([d_n, d_m])
 
 
 def frame_homography(H_cal, shift_px) -> np.ndarray:
-    """Thermal px of frame i -> RGB px: undo the time-offset shift, then the calibration."""
+    """Thermal px of frame i -> RGB px: undo the time-offset shift, then the calibration
+    (= imaging.timeoffset.shifted_homography(H_cal, -dv, -du))."""
     return np.asarray(H_cal, dtype=np.float64) @ translation(-float(shift_px[0]), -float(shift_px[1]))
 
 
