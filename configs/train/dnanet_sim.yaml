@@ -8,7 +8,7 @@ model:
   num_blocks: resnet10
   deep_supervision: true
 training:
-  epochs: 6
+  epochs: 20
   steps_per_epoch: 20
   batch_size: 8
   lr: 0.05
@@ -21,5 +21,5 @@ training:
   seed: 0
   threads: 2
   bf16: false
-  eval_every: 2
-  max_minutes: 45
+  eval_every: 4
+  max_minutes: 60

@@ -4,8 +4,8 @@ Public API
 ----------
 SegMetrics(match_px=3.0)
     update(pred (H, W) bool, gt (H, W) bool)   one image at a time (sizes may differ between images)
-    result() -> dict(iou, niou, pd, fa_e6, pf, n_images, n_targets)
-image_pd_fa(pred, gt, match_px=3.0) -> dict(n_targets, n_detected, false_px, n_false_regions, n_px)
+    result() -> dict(iou, niou, pd, pd_overlap50, fa_e6, pf, n_images, n_targets)
+image_pd_fa(pred, gt, match_px=3.0) -> dict(n_targets, n_detected, n_covered50, false_px, n_false_regions, n_px)
 
 Definitions (DNA-Net's evaluation code, Li et al. 2023, unless noted):
   iou    dataset IoU: sum over images of |P & G| / sum of |P | G|  (DNA-Net "mIoU" with one class).
@@ -15,6 +15,8 @@ Definitions (DNA-Net's evaluation code, Li et al. 2023, unless noted):
   distance < 3 px as in DNA-Net's code) to the target's centroid; the nearest such region is matched.
   pd     detected targets / all targets.
   fa_e6  pixels of unmatched predicted regions / all pixels, x 1e6 (DNA-Net reports Fa x 1e-6).
+  pd_overlap50  (ours, not DNA-Net's) targets with at least half of their pixels predicted / all
+         targets: the 3-px centroid rule was made for small targets and is harsh on large regions.
   pf     the paper's eq. 7 (Su et al. 2024) P_f = D_false / D_all, read at object level as pd is:
          unmatched predicted regions / all targets (a fraction, can exceed 1).
 """
@@ -29,7 +31,13 @@ from levee_inspect.imaging.regions import label_regions
 def image_pd_fa(pred: np.ndarray, gt: np.ndarray, match_px: float = 3.0) -> dict:
     """Object-level matching on one (H, W) image; see the module docstring."""
     pred_regions, _ = label_regions(pred)
-    gt_regions, _ = label_regions(gt)
+    gt_regions, gt_labels = label_regions(gt)
+    pred_mask = np.asarray(pred) != 0
+    covered = 0
+    for target in gt_regions:
+        inside = gt_labels == target.label
+        if np.count_nonzero(pred_mask & inside) * 2 >= target.area_px:
+            covered += 1
     unmatched = list(pred_regions)
     detected = 0
     for target in gt_regions:
@@ -45,6 +53,7 @@ def image_pd_fa(pred: np.ndarray, gt: np.ndarray, match_px: float = 3.0) -> dict
     return {
         "n_targets": len(gt_regions),
         "n_detected": detected,
+        "n_covered50": covered,
         "false_px": int(sum(r.area_px for r in unmatched)),
         "n_false_regions": len(unmatched),
         "n_px": int(np.asarray(pred).size),
@@ -61,6 +70,7 @@ class SegMetrics:
         self.per_image_iou: list[float] = []
         self.n_targets = 0
         self.n_detected = 0
+        self.n_covered50 = 0
         self.false_px = 0
         self.n_false_regions = 0
         self.n_px = 0
@@ -78,6 +88,7 @@ class SegMetrics:
         r = image_pd_fa(p, g, self.match_px)
         self.n_targets += r["n_targets"]
         self.n_detected += r["n_detected"]
+        self.n_covered50 += r["n_covered50"]
         self.false_px += r["false_px"]
         self.n_false_regions += r["n_false_regions"]
         self.n_px += r["n_px"]
@@ -88,6 +99,7 @@ class SegMetrics:
             "iou": self.inter / self.union if self.union else 1.0,
             "niou": float(np.mean(self.per_image_iou)) if n else float("nan"),
             "pd": self.n_detected / self.n_targets if self.n_targets else float("nan"),
+            "pd_overlap50": self.n_covered50 / self.n_targets if self.n_targets else float("nan"),
             "fa_e6": 1e6 * self.false_px / self.n_px if self.n_px else float("nan"),
             "pf": self.n_false_regions / self.n_targets if self.n_targets else float("nan"),
             "n_images": n,

@@ -18,6 +18,7 @@ seed * 100003 + e, so a resumed run repeats the interrupted one exactly (up to t
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 from typing import Literal
@@ -191,8 +192,13 @@ def train(
         model.load_state_dict(ck["state_dict"])
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["scheduler"])
-        sched.T_max = tc.epochs  # a resumed run may extend the schedule (--epochs)
         start_epoch = int(ck["epoch"])
+        if sched.T_max != tc.epochs:
+            # A resumed run may extend the schedule (--epochs): CosineAnnealingLR updates the lr
+            # recursively from the current one, so put it on the closed-form curve of the new length.
+            sched.T_max = tc.epochs
+            for group, base in zip(opt.param_groups, sched.base_lrs, strict=True):
+                group["lr"] = tc.min_lr + (base - tc.min_lr) * (1 + math.cos(math.pi * start_epoch / tc.epochs)) / 2
         best_metrics = ck.get("best_metrics", {}) or {}
         best_iou = float(best_metrics.get("iou", -1.0)) if best_metrics else -1.0
     import yaml

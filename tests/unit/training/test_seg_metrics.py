@@ -77,3 +77,17 @@ def test_soft_iou_value():
     outs = [logits, torch.full_like(logits, -50.0)]
     ds = deep_supervision_loss(outs, target)
     torch.testing.assert_close(ds, (soft_iou_loss(outs[0], target) + soft_iou_loss(outs[1], target)) / 2)
+
+
+def test_pd_overlap50_counts_large_partly_found_targets():
+    gt = np.zeros((60, 60), bool)
+    gt[10:40, 10:40] = True  # 900 px target
+    pred = np.zeros((60, 60), bool)
+    pred[10:40, 10:30] = True  # 2/3 of it: centroid 5 px off -> not a DNA-Net detection
+    m = SegMetrics()
+    m.update(pred, gt)
+    res = m.result()
+    assert res["pd"] == 0.0 and res["pd_overlap50"] == 1.0
+    pred2 = np.zeros((60, 60), bool)
+    pred2[10:40, 10:20] = True  # 1/3 covered
+    assert image_pd_fa(pred2, gt)["n_covered50"] == 0

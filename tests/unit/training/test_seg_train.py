@@ -102,15 +102,18 @@ def test_two_step_training_reduces_loss_and_resumes(tmp_path):
     last = load_checkpoint(out / "last.pt")
     assert last["epoch"] == 2 and last["arch"]["nb_filter"] == [4, 8, 8]
     assert set(load_checkpoint(out / "best.pt")) >= {"state_dict", "arch", "train_config", "metrics", "normalisation"}
-    # resume: continues at epoch 3 from the saved weights instead of starting over
-    cfg3 = cfg.model_copy(update={"training": cfg.training.model_copy(update={"epochs": 3})})
-    res3 = train(cfg3, data, out, resume=True, progress=False)
-    assert res3["epochs_done"] == 3
+    # resume with a longer schedule: continues at epoch 3 from the saved weights, lr back on the
+    # cosine curve of the new length (not stuck at the old schedule's minimum)
+    cfg4 = cfg.model_copy(update={"training": cfg.training.model_copy(update={"epochs": 4})})
+    res4 = train(cfg4, data, out, resume=True, progress=False)
+    assert res4["epochs_done"] == 4
     log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
-    assert [r["epoch"] for r in log] == [1, 2, 3]
+    assert [r["epoch"] for r in log] == [1, 2, 3, 4]
     assert log[2]["loss"] < log[0]["loss"]
+    min_lr = cfg.training.min_lr
+    assert log[2]["lr"] == pytest.approx(min_lr + (0.05 - min_lr) * (1 + np.cos(np.pi * 3 / 4)) / 2, rel=1e-6)
     resumed = load_checkpoint(out / "last.pt")
-    assert resumed["epoch"] == 3
+    assert resumed["epoch"] == 4
     assert any(not torch.equal(resumed["state_dict"][k], last["state_dict"][k]) for k in last["state_dict"])
     bad = cfg.model_copy(update={"model": cfg.model.model_copy(update={"nb_filter": [2, 4, 4]})})
     with pytest.raises(ConfigError):
