@@ -147,7 +147,7 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         return {"H_thermal_to_rgb": rig["H_thermal_to_rgb"], "delta_t_std_s": float(rig.get("delta_t_std_s", 0.0)),
                 "method": "rig", "pairs": [], "n_inliers": 0, "fallbacks": [], "residual_px": None, "ok": True}
     chosen, _cand = choose_pairs(rows, cfg.n_pairs, cfg.candidates, cfg.dt_tolerance_s)
-    sets, pairs, fallbacks = [], [], []
+    sets, pairs, fallbacks, set_dev = [], [], [], []
     for i in chosen:
         row = rows[i]
         gray = thermal_gray(row)
@@ -179,6 +179,8 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
                 rec["ok"] = False
                 rec["rejected"] = f"{dev:.1f} thermal px from the rig's nominal mounting (> {cfg.max_prior_dev_px:g})"
                 continue
+        if rep["ok"]:
+            set_dev.append(rec.get("prior_dev_px", 0.0))
         if rep["ok"] and rep.get("inliers_t"):
             S_inv = np.linalg.inv(S)
             pts_r_full = apply_h(S_inv, np.asarray(rep["inliers_r"]))
@@ -197,15 +199,19 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         pts_t = np.concatenate([s[0] for s in sets])
         pts_r = np.concatenate([s[1] for s in sets])
         g_ratio = _g_ratio(info)  # residuals in thermal px: RGB px x RGB GSD / thermal GSD
-        if len(sets) > 2:
+        if len(sets) >= 2:
             # consensus: each pair's own fit against the median of all pairs' corner positions;
             # a pair farther than consensus_px (thermal px) from it is dropped, then refit
             w_t, h_t = int(info["thermal_cam"]["width"]), int(info["thermal_cam"]["height"])
             corners = np.array([[0, 0], [w_t - 1, 0], [w_t - 1, h_t - 1], [0, h_t - 1]], dtype=np.float64)
             own = [apply_h(pooled_least_squares([st], model=cfg.model), corners) for st in sets]
-            med_c = np.median(np.stack(own), axis=0)
-            dev = [float(np.linalg.norm(o - med_c, axis=1).mean() * g_ratio) for o in own]
-            keep = [k for k, v in enumerate(dev) if v <= cfg.consensus_px]
+            d = np.array([[float(np.linalg.norm(a - b, axis=1).mean() * g_ratio) for b in own] for a in own])
+            support = (d <= cfg.consensus_px).sum(axis=1)
+            # the largest group of agreeing pairs; on a tie (e.g. an along-track ambiguity of
+            # periodic crop rows) the group nearest the rig's nominal mount
+            cand = np.flatnonzero(support == support.max())
+            best = int(min(cand, key=lambda k: set_dev[k]))
+            keep = [k for k in range(len(sets)) if d[best, k] <= cfg.consensus_px]
             if keep and len(keep) < len(sets):
                 fallbacks.append({"step": "consensus", "ok": True,
                                   "reasons": [f"dropped {len(sets) - len(keep)} pair(s) disagreeing with the others"]})
