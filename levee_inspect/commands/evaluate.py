@@ -78,6 +78,8 @@ def command(run_dir: Path, truth_dir: Path, buffer_m: float, crs: str | None, ma
         "matched_decoys": res["matched_decoys"],
         "geo_err_median_m": res["geo_err_median_m"],
         "geo_err_p95_m": res["geo_err_p95_m"],
+        "geo_err_to_polygon_median_m": res["geo_err_to_polygon_median_m"],
+        "geo_err_small_median_m": res["geo_err_small_median_m"],
         "funnel": fun,
         "mask_iou": mres["iou"] if mres else None,
         "mask_pd": mres["pd"] if mres else None,
@@ -102,7 +104,8 @@ def command(run_dir: Path, truth_dir: Path, buffer_m: float, crs: str | None, ma
         f"decoy hits {res['n_areas_on_decoys']}"
         + (" (" + ", ".join(f"{c} {n}" for c, n in res["matched_decoys"].items()) + ")" if res["matched_decoys"] else "")
         + f"   unmatched areas {res['n_areas_unmatched']}",
-        f"geo error  median {_f(res['geo_err_median_m'], 2)} m   p95 {_f(res['geo_err_p95_m'], 2)} m",
+        f"geo error  median {_f(res['geo_err_median_m'], 2)} m   p95 {_f(res['geo_err_p95_m'], 2)} m to the object's"
+        f" centroid; objects < 4 m2 {_f(res['geo_err_small_median_m'], 2)} m; to the outline {_f(res['geo_err_to_polygon_median_m'], 2)} m",
     ]
     if fun:
         lines.append(f"funnel     {fun['frames']} frames -> {fun['frames_with_detections']} with detections -> "

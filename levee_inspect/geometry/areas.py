@@ -57,7 +57,8 @@ def aggregate(dets: list[dict], group: list[int]) -> dict:
     views = [dets[i] for i in group]
     best = min(views, key=lambda d: d.get("center_offset_px", 0.0))
     out = dict(best)
-    for k in ("avg_intensity", "void_fraction", "delta_t_c", "mean_temp_c", "area_m2"):
+    for k in ("avg_intensity", "void_fraction", "delta_t_c", "mean_temp_c", "area_m2", "intensity_ratio",
+              "flight_delta_t_c"):
         vals = [v[k] for v in views if isinstance(v.get(k), (int, float)) and math.isfinite(v[k])]
         out[k] = float(np.median(vals)) if vals else float("nan")
     out["score"] = float(np.mean([v["score"] for v in views]))

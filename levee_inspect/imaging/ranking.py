@@ -91,29 +91,37 @@ def measure_region(
     }
 
 
-def score(ev: dict, rule: str, polarity: str = "cold", delta_t_ref_c: float = 3.0, avg_ref: float = 60.0) -> float:
+def score(ev: dict, rule: str, polarity: str = "cold", delta_t_ref_c: float = 8.0, avg_ref: float = 60.0) -> float:
     """Urgency score, higher = more urgent.
 
     paper:    -Avg (ascending Avg = descending score)
-    evidence: water evidence (Avg darker than the ring of ground around the region, or
-              voids) times thermal evidence (contrast in the expected direction, relative
-              to delta_t_ref_c), so a dry cold shadow or a cold car on a dry road ranks
-              below a cold wet seep.
+    evidence: thermal evidence (the region's temperature against the flight's usual
+              ground temperature, in the expected direction, relative to delta_t_ref_c) times
+              (0.4 + 0.6 x water evidence: Avg darker than the ring of ground around the
+              region, or voids), so a sunlit-ring "cold" well cover, a canopy or a car on a dry
+              road ranks below cold seep water.
     """
     avg = ev["avg_intensity"]
     if rule == "paper":
         return -avg if math.isfinite(avg) else -255.0
     if rule == "evidence":
+        # thermal evidence: how far the region's water is from the flight's usual ground
+        # temperature. Flowing seep water stays near its source (river / groundwater)
+        # temperature, while a wet patch next to hot asphalt or under a canopy is only locally
+        # cold, so the flight-wide reference is preferred to the ring when it is known.
+        fdt = ev.get("flight_delta_t_c", float("nan"))
+        use_dt = fdt if fdt is not None and math.isfinite(fdt) else ev.get("delta_t_c", float("nan"))
         ratio = ev.get("intensity_ratio", float("nan"))
         if ratio is not None and math.isfinite(ratio):
             water = min(1.0, max(0.0, 1.0 - ratio))
         else:  # no surroundings to compare with: the absolute Avg against a typical dry ground
             water = 1.0 - min(1.0, (avg if math.isfinite(avg) else avg_ref) / (2 * avg_ref))
         water = max(water, ev.get("void_fraction", 0.0))
-        dt = ev.get("delta_t_c", float("nan"))
-        dt = 0.0 if not math.isfinite(dt) else (-dt if polarity == "cold" else dt)
+        dt = 0.0 if not math.isfinite(use_dt) else (-use_dt if polarity == "cold" else use_dt)
         thermal = max(0.0, min(1.5, dt / delta_t_ref_c))
-        return float(water * (0.25 + thermal))
+        # a sparse LiDAR cannot see a 5 cm trickle: water evidence raises the score, its absence
+        # does not zero a strong thermal anomaly
+        return float(thermal * (0.4 + 0.6 * water))
     raise ValueError(f"unknown ranking rule {rule!r} (allowed: paper, evidence)")
 
 

@@ -48,8 +48,8 @@ class Export(FlightStage):
             chips = self._chips(a, enh, ali, dil)
             keys = set(HazardArea.__dataclass_fields__) - {"chips", "extra"}
             core = {k: a[k] for k in keys if k in a}
-            extra = {k: a[k] for k in ("lidar_coverage", "min_temp_c", "ring_temp_c", "dilated")
-                     if k in a}
+            extra = {k: a[k] for k in ("lidar_coverage", "min_temp_c", "ring_temp_c", "dilated", "intensity_ratio",
+                                       "ring_intensity", "flight_delta_t_c") if k in a}
             areas.append(HazardArea(**core, chips=chips, extra=extra))
         path_ll = _flight_path_lonlat(info)
         overview = self._overview(info, inputs["lidar"].path, inputs)

@@ -21,12 +21,12 @@ class RankConfig(StageConfig):
     rule: Literal["paper", "evidence"] = Field("evidence", description="paper: ascending Avg; evidence: water x cold")
     polarity: Literal["cold", "warm"] = Field("cold", description="hazard water colder (summer) or warmer (winter)")
     avg_cut: float | None = Field(None, ge=0, le=255, description="keep regions with Avg below this (paper: 10)")
-    min_score: float | None = Field(0.15, description="evidence rule: keep regions scoring at least this")
+    min_score: float | None = Field(0.3, description="evidence rule: keep regions scoring at least this")
     min_area_m2: float = Field(0.01, ge=0)
     urgency_avg: float = Field(10.0, ge=0, le=255, description="Avg below this is 'wet' (paper's 10)")
     ring_inner_px: int = Field(3, ge=0)
     ring_width_px: int = Field(6, ge=1)
-    delta_t_ref_c: float = Field(3.0, gt=0, description="contrast that counts as fully cold (evidence rule)")
+    delta_t_ref_c: float = Field(8.0, gt=0, description="contrast to the flight ground that counts as fully cold (evidence rule)")
     min_coverage: float = Field(0.3, ge=0, le=1, description="regions with less LiDAR coverage are kept unranked-low")
 
 
@@ -44,6 +44,9 @@ class Rank(FlightStage):
         c = self.config
         dil, enh, ali = inputs["dilated"], inputs["enhanced"], inputs["aligned"]
         regions, n_frames_det, n_det_raw = [], 0, 0
+        # the flight's usual ground temperature: median of the frames' median temperatures
+        meds = [m.get("t_median_c") for m in enh.meta.values() if m.get("t_median_c") is not None]
+        t_ref_c = float(np.median(meds)) if meds else float("nan")
         for fid in dil.order:
             if fid not in dil.frames or dil.meta[fid].get("n_regions", 0) == 0:
                 continue
@@ -60,6 +63,7 @@ class Rank(FlightStage):
             n_det_raw += len(raw)
             for r0, rg in zip(raw, grown, strict=True):
                 ev = measure_region(rg, r0, inten, void, temp_c, gsd, c.ring_inner_px, c.ring_width_px)
+                ev["flight_delta_t_c"] = ev["mean_temp_c"] - t_ref_c
                 ev["frame"] = fid
                 ev["label"] = r0.label
                 ev["gsd_m"] = gsd
@@ -85,5 +89,5 @@ class Rank(FlightStage):
         write_json(out_dir / "regions.json", kept)
         write_json(out_dir / "all_regions.json", regions)
         return {"summary": f"{len(kept)} of {len(regions)} regions kept ({dropped or 'none dropped'})",
-                "run_json": {"rank": {"regions": len(regions), "kept": len(kept), "dropped": dropped,
+                "run_json": {"rank": {"regions": len(regions), "kept": len(kept), "dropped": dropped, "t_ref_c": t_ref_c,
                                       "frames_with_detections": n_frames_det, "detections": n_det_raw}}}

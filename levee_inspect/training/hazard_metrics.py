@@ -244,6 +244,10 @@ def evaluate_run(areas, truth_geojson_path: str | os.PathLike, buffer_m: float =
         "matched_decoys": dict(sorted(matched_decoys.items())),
         "geo_err_median_m": _pct(errs, 50.0),
         "geo_err_p95_m": _pct(errs, 95.0),
+        # for extended objects (a 20 m2 seep) the centroid distance overstates the error of a
+        # point that lies on the object: the distance to the polygon (0 inside) beside it
+        "geo_err_to_polygon_median_m": _pct([m["dist_to_polygon_m"] for m in hazard_hits], 50.0),
+        "geo_err_small_median_m": _pct([m["geo_err_m"] for m in hazard_hits if objs[m["truth_index"]]["geom_w"].area < 4.0], 50.0),
         "per_class": dict(sorted(per_class.items())),
         "buffer_m": buffer_m,
         "crs": crs,

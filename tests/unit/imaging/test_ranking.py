@@ -62,4 +62,17 @@ def test_intensity_relative_to_the_ring_separates_wet_from_dark_material():
     ev_road = measure_region(r, r, road, void, temp, gsd_m=0.0268)
     assert math.isclose(ev_wet["avg_intensity"], ev_road["avg_intensity"])
     assert math.isclose(ev_wet["intensity_ratio"], 40.0 / 120.0, rel_tol=1e-5)
-    assert score(ev_wet, "evidence") > 3 * score(ev_road, "evidence")
+    # water raises the score (x2 here); its absence does not zero the thermal anomaly
+    assert score(ev_wet, "evidence") >= 1.9 * score(ev_road, "evidence") > 0
+
+
+def test_flight_reference_temperature_beats_a_hot_ring():
+    # a well cover on hot asphalt: 15 C colder than its ring, but at the flight's usual ground
+    # temperature; seep water: only 4 C colder than its ring, but 6 C below the flight's ground
+    well = {"avg_intensity": 40.0, "intensity_ratio": 0.9, "void_fraction": 0.0, "delta_t_c": -15.0,
+            "flight_delta_t_c": 0.5}
+    seep = {"avg_intensity": 40.0, "intensity_ratio": 0.6, "void_fraction": 0.0, "delta_t_c": -4.0,
+            "flight_delta_t_c": -6.0}
+    assert score(seep, "evidence") > 0.3 > score(well, "evidence") == 0.0
+    # without a flight reference the ring contrast is used
+    assert score(dict(well, flight_delta_t_c=float("nan")), "evidence") > 0
