@@ -8,7 +8,7 @@ model:
   num_blocks: resnet10
   deep_supervision: true
 training:
-  epochs: 20
+  epochs: 60
   steps_per_epoch: 20
   batch_size: 8
   lr: 0.05
