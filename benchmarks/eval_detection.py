@@ -64,12 +64,15 @@ def main(argv=None) -> int:
         rows.append(res)
     print(f"{'flight':<8}{'alt':>5}{'season':>8}{'recall':>8}{'prec':>7}{'F1':>6}{'areas':>7}{'truth':>7}"
           f"{'geo med':>9}{'geo p95':>9}{'small':>7}  funnel (frames > with det > detections > areas)  decoys matched")
+    def n(v, w, d=2):
+        return f"{v:>{w}.{d}f}" if isinstance(v, (int, float)) else f"{'-':>{w}}"
+
     for r in rows:
         f = r.get("funnel") or {}
-        print(f"{r['flight']:<8}{r['altitude_m']:>5}{r['season']:>8}{r['recall']:>8.2f}{r['precision']:>7.2f}"
-              f"{r['f1']:>6.2f}{r['n_areas']:>7}{r['n_truth_hazards']:>7}{r['geo_err_median_m']:>9.2f}"
-              f"{r['geo_err_p95_m']:>9.2f}{(r.get('geo_err_small_median_m') or float('nan')):>7.2f}  {f.get('frames')} > {f.get('frames_with_detections')} > "
-              f"{f.get('detections')} > {f.get('areas')}  {r.get('matched_decoys')}")
+        print(f"{r['flight']:<8}{r['altitude_m']:>5}{r['season']:>8}{n(r['recall'], 8)}{n(r['precision'], 7)}"
+              f"{n(r['f1'], 6)}{r['n_areas']:>7}{r['n_truth_hazards']:>7}{n(r['geo_err_median_m'], 9)}"
+              f"{n(r['geo_err_p95_m'], 9)}{n(r.get('geo_err_small_median_m'), 7)}  {f.get('frames')} > "
+              f"{f.get('frames_with_detections')} > {f.get('detections')} > {f.get('areas')}  {r.get('matched_decoys')}")
     if a.json:
         print(json.dumps(rows))
     return 0
