@@ -67,6 +67,8 @@ class Enhance(FrameStage):
             "warnings": list(fr.meta.get("warnings", [])),
             "t_min_c": float(fin.min()) if fin.size else None,
             "t_median_c": float(np.median(fin)) if fin.size else None,
+            "t_p10_c": float(np.percentile(fin, 10)) if fin.size else None,
+            "t_p90_c": float(np.percentile(fin, 90)) if fin.size else None,
             "t_max_c": float(fin.max()) if fin.size else None,
             "shape": list(temp_c.shape),
         }

@@ -21,12 +21,12 @@ class RankConfig(StageConfig):
     rule: Literal["paper", "evidence"] = Field("evidence", description="paper: ascending Avg; evidence: water x cold")
     polarity: Literal["cold", "warm"] = Field("cold", description="hazard water colder (summer) or warmer (winter)")
     avg_cut: float | None = Field(None, ge=0, le=255, description="keep regions with Avg below this (paper: 10)")
-    min_score: float | None = Field(0.3, description="evidence rule: keep regions scoring at least this")
+    min_score: float | None = Field(0.4, description="evidence rule: keep regions scoring at least this")
     min_area_m2: float = Field(0.01, ge=0)
     urgency_avg: float = Field(10.0, ge=0, le=255, description="Avg below this is 'wet' (paper's 10)")
     ring_inner_px: int = Field(3, ge=0)
     ring_width_px: int = Field(6, ge=1)
-    delta_t_ref_c: float = Field(8.0, gt=0, description="contrast to the flight ground that counts as fully cold (evidence rule)")
+    delta_t_ref_c: float = Field(3.0, gt=0, description="contrast to the flight cool ground that counts as fully cold")
     min_coverage: float = Field(0.3, ge=0, le=1, description="regions with less LiDAR coverage are kept unranked-low")
 
 
@@ -44,9 +44,14 @@ class Rank(FlightStage):
         c = self.config
         dil, enh, ali = inputs["dilated"], inputs["enhanced"], inputs["aligned"]
         regions, n_frames_det, n_det_raw = [], 0, 0
-        # the flight's usual ground temperature: median of the frames' median temperatures
-        meds = [m.get("t_median_c") for m in enh.meta.values() if m.get("t_median_c") is not None]
-        t_ref_c = float(np.median(meds)) if meds else float("nan")
+        # the flight's cool-ground reference: median over frames of each frame's 10th percentile
+        # (shade, vegetation, moist soil). A frame's median would follow the hot asphalt of a
+        # road-dominated frame; the 10th percentile is what dry ground gets down to, and flowing
+        # seep water, near its source temperature, lies below it
+        # (winter, polarity warm: the 90th percentile, what frozen ground gets up to)
+        key = "t_p10_c" if c.polarity == "cold" else "t_p90_c"
+        pct = [m.get(key) for m in enh.meta.values() if m.get(key) is not None]
+        t_ref_c = float(np.median(pct)) if pct else float("nan")
         for fid in dil.order:
             if fid not in dil.frames or dil.meta[fid].get("n_regions", 0) == 0:
                 continue

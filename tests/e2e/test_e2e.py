@@ -48,7 +48,10 @@ def test_outputs_and_evaluate_figures(tiny_run):
     assert ev["n_truth_hazards"] >= 1
     assert ev["recall"] >= 0.75, ev
     assert ev["precision"] >= 0.5, ev
-    assert ev["geo_err_median_m"] <= 0.5, ev
+    # every area point lies on (inside) the object it reports; the centroid of an extended seep
+    # or backflow can be a metre or two from the part the camera segmented
+    assert ev["geo_err_to_polygon_median_m"] <= 0.05, ev
+    assert ev["geo_err_median_m"] <= 2.0, ev
     assert ev["funnel"]["areas"] <= ev["funnel"]["detections"]
 
 
