@@ -187,7 +187,8 @@ class Cache:
             except (OSError, json.JSONDecodeError):
                 on_disk = {}
             on_disk.update(self._hash_memo)
-            tmp = self.root / f"filehash.json.{os.getpid()}.tmp"
+            # unique per writer: fcntl locks do not exclude threads of one process
+            tmp = self.root / f"filehash.json.{os.getpid()}.{uuid.uuid4().hex}.tmp"
             with open(tmp, "w", encoding="utf-8") as fh:
                 json.dump(on_disk, fh)
             os.replace(tmp, self.root / "filehash.json")
@@ -196,7 +197,7 @@ class Cache:
     # --- run records ---------------------------------------------------------------------
     def record_run(self, record: dict) -> Path:
         p = self.root / "runs" / f"{record['run_id']}.json"
-        tmp = p.with_suffix(".tmp")
+        tmp = p.with_suffix(f".{uuid.uuid4().hex}.tmp")
         with open(tmp, "w", encoding="utf-8") as fh:
             json.dump(record, fh, sort_keys=True, default=str)
         os.replace(tmp, p)
