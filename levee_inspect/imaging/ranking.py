@@ -131,8 +131,9 @@ def urgency(rank_score: float, ev: dict, rule: str, avg_cut: float) -> str:
     wet = math.isfinite(avg) and avg < avg_cut
     if rule == "paper":
         return "high" if wet else ("medium" if math.isfinite(avg) and avg < 2 * avg_cut else "low")
-    if wet and rank_score >= 0.5:
+    # evidence rule: its score (>= 0.7: strong cold water evidence) or the paper's wet criterion
+    if rank_score >= 0.7 or (wet and rank_score >= 0.4):
         return "high"
-    if wet or rank_score >= 0.3:
+    if wet or rank_score >= 0.45:
         return "medium"
     return "low"
