@@ -48,9 +48,11 @@ bench: install
 sample: install
 	$(LI) synth configs/scenes/sample.yaml --out sample_data
 
+# the recipe of the shipped weights (docs/dnanet.md); hours on a quiet CPU, minutes on a GPU
 train-dnanet: install
-	$(LI) synth-dataset --out $(HOME)/.cache/levee_inspect/simdata --n 800 --seed 7
+	$(LI) synth-dataset --out $(HOME)/.cache/levee_inspect/simdata --n 400 --no-pairs --seed 0
 	$(LI) train --data $(HOME)/.cache/levee_inspect/simdata -c configs/train/dnanet_sim.yaml --out runs/dnanet_sim
+	cp runs/dnanet_sim/best.pt levee_inspect/models/weights/dnanet_sim.pt
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint
