@@ -47,6 +47,7 @@ near it) by more than max_dev_deg is rejected.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from pathlib import Path
 
 import cv2
@@ -67,14 +68,15 @@ DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "models" / "weights" / "
 # ------------------------------------------------------------------------------------------------
 # feature backends
 # ------------------------------------------------------------------------------------------------
-class FeatureBackend:
+class FeatureBackend(ABC):
     """Keypoints + descriptors from one 8-bit grey image."""
 
     name = "base"
     binary = False
 
+    @abstractmethod
     def detect_and_describe(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError
+        """(keypoints (N, 2) xy, descriptors (N, D), scores (N,)) of an 8-bit grey image."""
 
 
 class SuperPointBackend(FeatureBackend):

@@ -7,6 +7,7 @@ Public API: Disk, Box, Capsule, Blobs, Shifted; membership(sd, edge_m).
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import cv2
@@ -20,14 +21,16 @@ def membership(sd: np.ndarray, edge_m: float) -> np.ndarray:
     return np.clip(0.5 + sd / max(edge_m, 1e-6), 0.0, 1.0)
 
 
-class Shape:
+class Shape(ABC):
     bbox: tuple[float, float, float, float]
 
-    def sd(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def sd(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Signed distance (m, positive inside) at world points."""
 
-    def polygon(self) -> Polygon:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def polygon(self) -> Polygon:
+        """The outline as a shapely polygon (world metres)."""
 
     @property
     def size_m(self) -> float:
