@@ -84,20 +84,11 @@ def apply_h(H, pts) -> np.ndarray:
 
 
 def ground_points(cam, pose, uv, dsm) -> np.ndarray:
-    """(N, 3) world points where the rays of pixels uv meet the DSM (fast fixed point, exact
-    march for the pixels where it does not converge, e.g. at tree and building edges)."""
-    from levee_inspect.geometry.georef import _fixed_point, _march, _rays_world
+    """(N, 3) world points where the rays of pixels uv meet the DSM (georef.ground_points:
+    fixed point, exact march where it does not converge, e.g. at tree and building edges)."""
+    from levee_inspect.geometry import georef
 
-    d = _rays_world(cam, pose, uv)
-    o = np.broadcast_to(np.asarray(pose.center_w, dtype=np.float64), d.shape).copy()
-    sub = np.asarray(dsm.values[::7, ::7])
-    sub = sub[np.isfinite(sub)]
-    z0 = float(np.median(sub)) if sub.size else 0.0
-    pts, conv = _fixed_point(o, d, dsm, z0)
-    bad = ~conv
-    if bad.any():
-        pts[bad] = _march(o[bad], d[bad], dsm, None, 30)
-    return pts
+    return georef.ground_points(cam, pose, uv, dsm)
 
 
 def sample_raster_through_pixels(cam, pose, uv, rasters: dict, dsm) -> tuple[dict, np.ndarray]:

@@ -4,6 +4,9 @@ Public API
 ----------
 pixel_to_world(cam, pose, uv (N, 2), dsm: Raster, step_m=None, n_bisect=40) -> (N, 3) float64
     World points where each pixel's ray first meets the DSM; NaN rows where it meets nothing.
+ground_points(cam, pose, uv (N, 2), dsm, method="fixed_point") -> (N, 3) float64
+    The same intersection, fast: fixed point with the march as fallback (see below); what the
+    frame stages use for many rays at once.
 world_to_pixel(cam, pose, xyz (N, 3), dsm=None) -> (uv (N, 2) float64, visible (N,) bool)
     visible = in front of the camera and inside the image (pixel centres -0.5 .. W-0.5), and,
     with a dsm, not hidden behind the surface (the ray from the camera meets nothing first).
@@ -52,10 +55,10 @@ def _march(
     """First crossing of rays (N, 3) with the DSM by marching + bisection; (N, 3), NaN = no hit."""
     n = len(dirs)
     out = np.full((n, 3), np.nan)
-    z = dsm.values[np.isfinite(dsm.values)]
-    if n == 0 or z.size == 0:
+    stats = dsm.finite_stats()
+    if n == 0 or stats is None:
         return out
-    zhi, zlo = float(z.max()) + 1e-3, float(z.min()) - 1e-3
+    zhi, zlo = stats[1] + 1e-3, stats[0] - 1e-3
     dz = dirs[:, 2]
     down = dz < -1e-12
     if step_m is None:
@@ -170,6 +173,29 @@ def _fixed_point(origins, dirs, dsm, z_start: float, iterations: int = 8):
     return pts, converged
 
 
+def ground_points(cam, pose, uv, dsm, method: str = "fixed_point") -> np.ndarray:
+    """(N, 2) pixels -> (N, 3) world points where their rays meet the DSM (NaN rows: no hit).
+
+    method "fixed_point" (the fast one, see the module doc): z <- DSM(ray at height z) from the
+    DSM's median height, 8 iterations, then the exact march for the rays that did not converge
+    to 1 cm (tree and building edges); "march": the march for every ray (pixel_to_world with
+    30 bisections). One call for many pixels is far cheaper than many calls for a few."""
+    d = _rays_world(cam, pose, uv)
+    o = np.broadcast_to(np.asarray(pose.center_w, dtype=np.float64), d.shape).copy()
+    if method == "march":
+        return _march(o, d, dsm, None, 30)
+    if method != "fixed_point":
+        raise ValueError(f"unknown method {method!r} (allowed: fixed_point, march)")
+    stats = dsm.finite_stats()
+    if stats is None or len(d) == 0:
+        return np.full((len(d), 3), np.nan)
+    pts, conv = _fixed_point(o, d, dsm, stats[2])
+    bad = ~conv
+    if bad.any():
+        pts[bad] = _march(o[bad], d[bad], dsm, None, 30)
+    return pts
+
+
 def render_raster_in_frame(
     cam, pose, raster_values, dsm, out_shape=None, method: str = "fixed_point"
 ) -> np.ndarray:
@@ -179,20 +205,9 @@ def render_raster_in_frame(
     cam_r = cam if (h, w) == (cam.height, cam.width) else cam.scaled(w / cam.width)
     vv, uu = np.mgrid[0:h, 0:w]
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64)
-    d = _rays_world(cam_r, pose, uv)
-    o = np.broadcast_to(np.asarray(pose.center_w, dtype=np.float64), d.shape).copy()
-    if method == "march":
-        pts = _march(o, d, dsm, None, 30)
-    elif method == "fixed_point":
-        finite = dsm.values[np.isfinite(dsm.values)]
-        if finite.size == 0:
-            return np.full((h, w), np.nan, dtype=np.float32)
-        pts, conv = _fixed_point(o, d, dsm, float(np.median(finite)))
-        bad = ~conv
-        if bad.any():
-            pts[bad] = _march(o[bad], d[bad], dsm, None, 30)
-    else:
-        raise ValueError(f"unknown method {method!r}")
+    if dsm.finite_stats() is None:
+        return np.full((h, w), np.nan, dtype=np.float32)
+    pts = ground_points(cam_r, pose, uv, dsm, method=method)
     vals = np.full(len(pts), np.nan)
     good = np.isfinite(pts).all(axis=1)
     vals[good] = raster_values.sample(pts[good, :2], method="nearest")

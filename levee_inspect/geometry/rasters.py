@@ -78,7 +78,9 @@ class Raster:
         """Values at world points (N, 2); NaN outside the grid. Bilinear between cell centres
         is NaN as soon as one of the four cells is NaN (a hole stays a hole)."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        v = self.values.astype(np.float64, copy=False)
+        # gather first, convert the gathered values only: converting the whole grid (a
+        # memory-mapped float32 DSM of millions of cells) per call dominated ray casting
+        v = self.values
         rows, cols = self.shape
         if method == "nearest":
             r, c = self.cell_of(xy)
@@ -100,14 +102,31 @@ class Raster:
         r1 = np.minimum(r0 + 1, rows - 1)
         ac = fc - c0
         ar = fr - r0
+        f64 = np.float64
         out = (
-            v[r0, c0] * (1 - ac) * (1 - ar)
-            + v[r0, c1] * ac * (1 - ar)
-            + v[r1, c0] * (1 - ac) * ar
-            + v[r1, c1] * ac * ar
+            v[r0, c0].astype(f64) * (1 - ac) * (1 - ar)
+            + v[r0, c1].astype(f64) * ac * (1 - ar)
+            + v[r1, c0].astype(f64) * (1 - ac) * ar
+            + v[r1, c1].astype(f64) * ac * ar
         )
         out[~ok] = np.nan
         return out
+
+    def finite_stats(self) -> tuple[float, float, float] | None:
+        """(min, max, median) of the finite cells, None if there are none. Computed once per
+        Raster (ray casting asks for the DSM's height range on every call); the median is
+        taken over every 7th cell each way. Do not modify `values` in place afterwards."""
+        if "_stats" not in self.__dict__:
+            v = np.asarray(self.values)
+            fin = v[np.isfinite(v)]
+            if fin.size == 0:
+                self.__dict__["_stats"] = None
+            else:
+                sub = np.asarray(v[::7, ::7])
+                sub = sub[np.isfinite(sub)]
+                med = float(np.median(sub)) if sub.size else float(np.median(fin))
+                self.__dict__["_stats"] = (float(fin.min()), float(fin.max()), med)
+        return self.__dict__["_stats"]
 
     def save_npz(self, path: str | Path) -> None:
         crs_wkt = "" if self.crs is None else self.crs.to_wkt()
