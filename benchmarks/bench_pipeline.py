@@ -67,7 +67,7 @@ def io_floor(flight: Path) -> dict:
     t["rgb_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     n = 0
-    for ch in iter_lidar_chunks(fl.lidar_files, crs_override=fl.crs, target_crs=fl.crs):
+    for ch in iter_lidar_chunks(fl.lidar_files, crs_override=fl.crs, target_crs=fl.crs, one_pass=True):
         n += len(ch.x)
     t["lidar_s"] = time.perf_counter() - t0
     t["lidar_points"] = n

@@ -13,16 +13,20 @@ iter_lidar_chunks(paths, chunk_points=2_000_000, crs_override=None, target_crs=N
 LidarChunk: x, y, z (N,) float64 world metres (target CRS), intensity_raw (N,) uint16,
     intensity_norm (N,) float32 0..1, classification (N,) uint8, gps_time (N,) float64 (NaN when the
     point format has none), return_number, number_of_returns (N,) uint8, file (str)
+    one_pass=True: each file decoded once (the full scale from its first chunk; OnePassFailed
+    when a later chunk proves that wrong or is corrupt: read again with one_pass=False)
 remove_outliers(x, y, z, nb_neighbors=20, std_ratio=2.0) -> (N,) bool keep mask (open3d)
 lidar_bounds(paths, crs_override=None, target_crs=None) -> (xmin, ymin, xmax, ymax) in the target
     CRS from the headers (box edges densified before reprojection), for rasterize_lidar
 
 Intensity: LAS stores uint16, but sensors fill different ranges (DJI "reflectivity" 0-255, 8-bit
-sensors 0-255, 12-bit 0-4095, 10/12-bit values scaled to 16 bits 0-65535). Each file gets one
-first pass over its points (chunked) for its actual intensity range; intensity_norm = raw /
-full_scale, full_scale = the smallest of 255, 1023, 4095, 65535 >= the file's max. The raw value
-is kept. A file whose intensities are all zero has no intensity: FrameSkip for that file (recorded
-in `skipped` when a list is passed, else raised).
+sensors 0-255, 12-bit 0-4095, 10/12-bit values scaled to 16 bits 0-65535). By default each
+file gets one first pass over its points (chunked) for its actual intensity range;
+intensity_norm = raw / full_scale, full_scale = the smallest of 255, 1023, 4095, 65535 >= the
+file's max. The raw value is kept. A file whose intensities are all zero has no intensity:
+FrameSkip for that file (recorded in `skipped` when a list is passed, else raised). With
+one_pass=True (what the lidar stage uses: LAZ decoding is most of its time) the range comes from
+the file's first chunk, and the rare file that proves it wrong raises OnePassFailed.
 
 CRS: the file's own (WKT VLR or GeoTIFF keys); else crs_override (flight.yaml's crs); else
 InputError. Points are reprojected to target_crs with pyproj when the CRSs differ. A US-foot
@@ -158,72 +162,160 @@ def lidar_file_info(path: str | Path, scan: bool = True, chunk_points: int = 2_0
     return info
 
 
+class OnePassFailed(Exception):
+    """One-pass reading (iter_lidar_chunks(one_pass=True)) met what only a first pass would have
+    caught: corrupt point data after chunks of the file were yielded, or intensities above the
+    full scale its first chunk implied. The consumer discards what it accumulated and reads
+    again with one_pass=False."""
+
+    def __init__(self, path: Path, why: str):
+        super().__init__(f"{path}: {why}")
+        self.path, self.why = path, why
+
+
 def iter_lidar_chunks(
     paths: Sequence[str | Path],
     chunk_points: int = 2_000_000,
     crs_override=None,
     target_crs=None,
     skipped: list | None = None,
+    one_pass: bool = False,
 ) -> Iterator[LidarChunk]:
     """Yield LidarChunks over all files in order (see module docstring for CRS / intensity rules).
 
     skipped: if a list, files without intensity (or unreadable) are appended as {file, reason}
-    and iteration goes on; if None they raise FrameSkip. Missing CRS is always InputError."""
-    from pyproj import CRS, Transformer
+    and iteration goes on; if None they raise FrameSkip. Missing CRS is always InputError.
+
+    one_pass: decode each file once instead of twice. The full scale comes from the file's
+    first chunk (a first chunk with no non-zero intensity gets the full first pass for that
+    file); a later chunk above that scale, or corrupt point data after the first chunk, raises
+    OnePassFailed, and the caller reads again with one_pass=False. Every chunk yielded in
+    one-pass mode is the same as in two-pass mode."""
+    from pyproj import CRS
 
     tgt = None if target_crs is None else CRS.from_user_input(target_crs)
     ovr = None if crs_override is None else CRS.from_user_input(crs_override)
     for p in paths:
         path = Path(p)
+        full_scale = None
         try:
-            scan = _scan(path, chunk_points)
-            if scan["n_scanned"] and scan["nonzero_intensity"] == 0:
-                raise FrameSkip(
-                    "LAS without intensity (all intensity values are 0)",
-                    path=path,
-                    hint="ranking needs LiDAR intensity",
-                )
+            if not one_pass:
+                scan = _scan(path, chunk_points)
+                if scan["n_scanned"] and scan["nonzero_intensity"] == 0:
+                    raise FrameSkip(
+                        "LAS without intensity (all intensity values are 0)",
+                        path=path,
+                        hint="ranking needs LiDAR intensity",
+                    )
+                full_scale = np.float32(intensity_full_scale(scan["intensity_max"] or 0))
+            else:
+                # fail on an unreadable header now, as the first pass would
+                _open(path).close()
         except FrameSkip as exc:
             if skipped is None:
                 raise
             skipped.append({"file": str(path), "reason": exc.message})
             continue
-        full_scale = np.float32(intensity_full_scale(scan["intensity_max"] or 0))
-        with _open(path) as f:
-            src = _header_crs(f.header) or ovr
-            if src is None:
-                raise InputError(
-                    "LAS/LAZ has no CRS (no WKT or GeoTIFF keys) and flight.yaml gives none",
-                    path=path,
-                    hint="add crs: to flight.yaml",
-                )
-            transformer = None
-            if tgt is not None and not src.equals(tgt):
-                transformer = Transformer.from_crs(src, tgt, always_xy=True)
-            dims = set(f.header.point_format.dimension_names)
-            for pts in f.chunk_iterator(chunk_points):
-                x = np.asarray(pts.x, dtype=np.float64)
-                y = np.asarray(pts.y, dtype=np.float64)
-                z = np.asarray(pts.z, dtype=np.float64)
-                if transformer is not None:
-                    x, y, z = (np.asarray(a, dtype=np.float64) for a in transformer.transform(x, y, z))
-                inten = np.asarray(pts.intensity, dtype=np.uint16)
-                n = len(x)
-                gps = np.asarray(pts.gps_time, dtype=np.float64) if "gps_time" in dims else np.full(n, np.nan)
-                yield LidarChunk(
-                    x=x,
-                    y=y,
-                    z=z,
-                    intensity_raw=inten,
-                    intensity_norm=(inten.astype(np.float32) / full_scale).astype(np.float32),
-                    classification=np.asarray(pts.classification, dtype=np.uint8),
-                    gps_time=gps,
-                    return_number=np.asarray(pts.return_number, dtype=np.uint8),
-                    number_of_returns=np.asarray(pts.number_of_returns, dtype=np.uint8),
-                    file=str(path),
-                )
-                # drop this chunk before laspy decodes the next one: one chunk alive, not two
-                del x, y, z, inten, gps, pts
+        if one_pass:
+            try:
+                yield from _one_pass_file(path, chunk_points, tgt, ovr)
+            except FrameSkip as exc:
+                if skipped is None:
+                    raise
+                skipped.append({"file": str(path), "reason": exc.message})
+            continue
+        yield from _chunks_of_file(path, chunk_points, tgt, ovr, full_scale)
+
+
+def _one_pass_file(path: Path, chunk_points: int, tgt, ovr) -> Iterator[LidarChunk]:
+    """The chunks of one file, decoded once (see iter_lidar_chunks(one_pass=True))."""
+    it = _raw_chunks(path, chunk_points)
+    try:
+        first = next(it, None)
+    except FrameSkip:
+        raise
+    except Exception as exc:  # noqa: BLE001 - corrupt point data in the first chunk: nothing yielded yet
+        raise FrameSkip(f"corrupt LAS/LAZ point data ({type(exc).__name__}: {exc})", path=path) from exc
+    if first is None:
+        return
+    inten0 = np.asarray(first.intensity)
+    if len(inten0) and not np.count_nonzero(inten0):
+        # all zero so far: only the full first pass can tell "no intensity" from "dark start"
+        it.close()
+        del first
+        scan = _scan(path, chunk_points)
+        if scan["n_scanned"] and scan["nonzero_intensity"] == 0:
+            raise FrameSkip("LAS without intensity (all intensity values are 0)", path=path,
+                            hint="ranking needs LiDAR intensity")
+        yield from _chunks_of_file(path, chunk_points, tgt, ovr,
+                                   np.float32(intensity_full_scale(scan["intensity_max"] or 0)))
+        return
+    full_scale = np.float32(intensity_full_scale(int(inten0.max()) if len(inten0) else 0))
+    holder = [first]
+    del inten0, first
+    yield from _chunks_of_file(path, chunk_points, tgt, ovr, full_scale, first=holder, rest=it)
+
+
+def _raw_chunks(path: Path, chunk_points: int):
+    with _open(path) as f:
+        yield from f.chunk_iterator(chunk_points)
+
+
+def _chunks_of_file(path: Path, chunk_points: int, tgt, ovr, full_scale, first=None, rest=None):
+    """LidarChunks of one file with a known full scale. With first (a one-item list holding the
+    already-decoded first chunk) and rest (the open chunk iterator), one-pass mode: a later chunk
+    above full_scale or corrupt later data raises OnePassFailed."""
+    from pyproj import Transformer
+
+    one_pass = rest is not None
+    with _open(path) as f:
+        src = _header_crs(f.header) or ovr
+        if src is None:
+            raise InputError(
+                "LAS/LAZ has no CRS (no WKT or GeoTIFF keys) and flight.yaml gives none",
+                path=path,
+                hint="add crs: to flight.yaml",
+            )
+        transformer = None
+        if tgt is not None and not src.equals(tgt):
+            transformer = Transformer.from_crs(src, tgt, always_xy=True)
+        dims = set(f.header.point_format.dimension_names)
+        stream = _one_pass_stream(path, first, rest) if one_pass else f.chunk_iterator(chunk_points)
+        for pts in stream:
+            if one_pass and len(pts) and int(np.asarray(pts.intensity).max()) > full_scale:
+                raise OnePassFailed(path, f"intensity above the full scale {int(full_scale)} of the first chunk")
+            x = np.asarray(pts.x, dtype=np.float64)
+            y = np.asarray(pts.y, dtype=np.float64)
+            z = np.asarray(pts.z, dtype=np.float64)
+            if transformer is not None:
+                x, y, z = (np.asarray(a, dtype=np.float64) for a in transformer.transform(x, y, z))
+            inten = np.asarray(pts.intensity, dtype=np.uint16)
+            n = len(x)
+            gps = np.asarray(pts.gps_time, dtype=np.float64) if "gps_time" in dims else np.full(n, np.nan)
+            yield LidarChunk(
+                x=x,
+                y=y,
+                z=z,
+                intensity_raw=inten,
+                intensity_norm=(inten.astype(np.float32) / full_scale).astype(np.float32),
+                classification=np.asarray(pts.classification, dtype=np.uint8),
+                gps_time=gps,
+                return_number=np.asarray(pts.return_number, dtype=np.uint8),
+                number_of_returns=np.asarray(pts.number_of_returns, dtype=np.uint8),
+                file=str(path),
+            )
+            # drop this chunk before laspy decodes the next one: one chunk alive, not two
+            del x, y, z, inten, gps, pts
+
+
+def _one_pass_stream(path: Path, first: list, rest):
+    yield first.pop()  # the list gives up its reference: one chunk alive at a time
+    try:
+        yield from rest
+    except FrameSkip:
+        raise
+    except Exception as exc:  # noqa: BLE001 - corrupt data after chunks were yielded
+        raise OnePassFailed(path, f"corrupt point data after the first chunk ({type(exc).__name__})") from exc
 
 
 def remove_outliers(

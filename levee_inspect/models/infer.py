@@ -11,12 +11,15 @@ SegmentRunner(weights, device="cpu", threads=None, bf16="auto", batch=4)
     .arch, .normalisation, .metrics, .bf16 (the resolved flag)
 forward_probs(model, images same-size uint8 list, norm, bf16=False) -> list of (H, W) float32
     the shared forward used by the runner and the training evaluation (handles norm["input_scale"])
+fuse_conv_bn(model) -> the same DNA-Net with every eval-mode BatchNorm folded into the
+    convolution before it (the runner's model; outputs equal to ~1e-7 in fp32)
 cpu_supports_bf16() -> bool
 default_weights_path() -> Path of the shipped levee_inspect/models/weights/dnanet_sim.pt
 
-Optimisations (measured in benchmarks/bench_dnanet.py): eval-mode BatchNorm, channels_last memory
-format (oneDNN's preferred layout for convolutions), torch.inference_mode, bf16 autocast on CPUs that
-execute bf16 natively.
+Optimisations (measured in benchmarks/bench_dnanet.py): BatchNorm folded into the convolutions
+(one op instead of two per conv-BN pair, and no BatchNorm under bf16 autocast), channels_last
+memory format (oneDNN's preferred layout for convolutions), torch.inference_mode, bf16 autocast
+on CPUs that execute bf16 natively, batches of same-size frames.
 """
 
 from __future__ import annotations
@@ -24,6 +27,27 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
+
+def fuse_conv_bn(model):
+    """Fold each eval-mode BatchNorm of DNA-Net's residual blocks into the convolution before it
+    (w' = w * gamma / sqrt(var + eps), b' = beta - mean * gamma / sqrt(var + eps)); in place,
+    returns the model. Only for inference: the folded model has no BatchNorm left to train."""
+    import torch.nn as nn
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    from levee_inspect.models.dnanet import ResCBAMBlock
+
+    if model.training:
+        raise ValueError("fuse_conv_bn needs a model in eval mode")
+    for mod in model.modules():
+        if isinstance(mod, ResCBAMBlock):
+            mod.conv1, mod.bn1 = fuse_conv_bn_eval(mod.conv1, mod.bn1), nn.Identity()
+            mod.conv2, mod.bn2 = fuse_conv_bn_eval(mod.conv2, mod.bn2), nn.Identity()
+            sc = mod.shortcut
+            if isinstance(sc, nn.Sequential) and len(sc) == 2 and isinstance(sc[1], nn.BatchNorm2d):
+                mod.shortcut = fuse_conv_bn_eval(sc[0], sc[1])
+    return model
 
 
 def default_weights_path() -> Path:
@@ -97,7 +121,7 @@ class SegmentRunner:
         except (RuntimeError, ValueError, TypeError) as exc:
             where = weights if not isinstance(weights, dict) else None
             raise InputError(f"checkpoint does not fit DNA-Net: {str(exc).splitlines()[0][:200]}", path=where) from None
-        self.model = model.eval().to(memory_format=torch.channels_last)
+        self.model = fuse_conv_bn(model.eval()).to(memory_format=torch.channels_last)
         for p in self.model.parameters():
             p.requires_grad_(False)
         self.bf16 = cpu_supports_bf16() if bf16 == "auto" else bool(bf16)

@@ -46,8 +46,8 @@ class Lidar(FlightStage):
         from pyproj import CRS
 
         from levee_inspect.geometry.camera import CameraModel
-        from levee_inspect.geometry.rasters import fill_sampling_gaps, rasterize_lidar
-        from levee_inspect.io.lidar import iter_lidar_chunks, lidar_file_info
+        from levee_inspect.geometry.rasters import fill_sampling_gaps
+        from levee_inspect.io.lidar import OnePassFailed, lidar_file_info
 
         info = flight_info(inputs["frames"].path)
         rows = read_json(inputs["frames"].path / "frames.json")
@@ -70,19 +70,14 @@ class Lidar(FlightStage):
         half = 0.5 * np.hypot(cam.width, cam.height) * cam.pixel_size_m / cam.focal_m * alt + self.config.margin_m
         bounds = (float((centers[:, 0] - half).min()), float((centers[:, 1] - half).min()),
                   float((centers[:, 0] + half).max()), float((centers[:, 1] + half).max()))
-        skipped: list[dict] = []
-        cell_m, density0 = self.config.cell_m, None
-        if cell_m is None:
-            density0 = estimate_density(iter_lidar_chunks(files, chunk_points=self.config.chunk_points,
-                                                          crs_override=crs, target_crs=crs, skipped=[]))
-            cell_m = float(np.clip(np.sqrt(self.config.returns_per_cell / max(density0, 1e-6)),
-                                   self.config.min_cell_m, self.config.max_cell_m))
-        chunks = iter_lidar_chunks(files, chunk_points=self.config.chunk_points, crs_override=crs,
-                                   target_crs=crs, skipped=skipped)
-        lr = rasterize_lidar(chunks, bounds, cell_m, crs=crs,
-                             ground_classes=tuple(self.config.ground_classes),
-                             water_classes=tuple(self.config.water_classes),
-                             outliers=self.config.outlier_removal)
+        fallback = None
+        try:
+            # each file decoded once (the density and the intensity scale from the first chunk)
+            lr, cell_m, density0, skipped = self._rasterize(files, crs, bounds, one_pass=True)
+        except OnePassFailed as exc:
+            # rare: a later chunk was corrupt or brighter than the first implied; read carefully
+            fallback = f"{exc}; every file read again with a first pass"
+            lr, cell_m, density0, skipped = self._rasterize(files, crs, bounds, one_pass=False)
         if skipped and len(skipped) == len(files):
             # every file was unusable: say why, not "no return inside the footprint"
             raise InputError("no usable LAS/LAZ file: " + "; ".join(f"{Path(s['file']).name}: {s['reason']}"
@@ -120,12 +115,42 @@ class Lidar(FlightStage):
                 "dtm_source": lr.dtm_source}
         write_json(out_dir / "grid.json", grid)
         stats = {"n_points": n_pts, "density_per_m2": density, "cell_m": cell_m, "density_first_chunk_per_m2": density0, "void_fraction": float(void.mean()),
+                 "decode_passes": 1 if fallback is None else 2, "one_pass_fallback": fallback,
                  "raw_empty_fraction": float((~occ).mean()), "files": [str(f) for f in files],
                  "bounds": list(bounds)}
         write_json(out_dir / "stats.json", stats)
         return {"skipped": skipped, "summary": f"{n_pts} returns, {density:.0f}/m2, cell {cell_m * 100:.1f} cm, "
                                                f"voids {void.mean():.1%}",
                 "run_json": {"lidar": stats}}
+
+
+    def _rasterize(self, files, crs, bounds, one_pass: bool):
+        """(LidarRasters, cell_m, density of the first chunk or None, skipped files)."""
+        from levee_inspect.geometry.rasters import rasterize_lidar
+        from levee_inspect.io.lidar import iter_lidar_chunks
+
+        skipped: list[dict] = []
+        chunks = iter_lidar_chunks(files, chunk_points=self.config.chunk_points, crs_override=crs,
+                                   target_crs=crs, skipped=skipped, one_pass=one_pass)
+        cell_m, density0 = self.config.cell_m, None
+        if cell_m is None:
+            first = next(chunks, None)
+            density0 = estimate_density([first] if first is not None else [])
+            cell_m = float(np.clip(np.sqrt(self.config.returns_per_cell / max(density0, 1e-6)),
+                                   self.config.min_cell_m, self.config.max_cell_m))
+            if first is not None:
+                chunks = _prepend([first], chunks)
+                del first
+        lr = rasterize_lidar(chunks, bounds, cell_m, crs=crs,
+                             ground_classes=tuple(self.config.ground_classes),
+                             water_classes=tuple(self.config.water_classes),
+                             outliers=self.config.outlier_removal)
+        return lr, cell_m, density0, skipped
+
+
+def _prepend(holder: list, rest):
+    yield holder.pop()  # the list gives up its reference: one chunk alive at a time
+    yield from rest
 
 
 def estimate_density(chunks) -> float:

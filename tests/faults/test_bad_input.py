@@ -320,6 +320,28 @@ def test_truncated_laz_tile_is_skipped_other_tile_used(cli, flight, tmp_path):
     hit = _assert_skipped_named(rec, res, "part_1.laz", "las")
     assert hit["stage"] == "lidar"
     assert _lidar_stats(rec)["n_points"] > 1000
+    assert _lidar_stats(rec)["decode_passes"] == 1  # damaged in its first chunk: no second pass
+
+
+def test_laz_tile_brighter_after_its_first_chunk_falls_back_to_two_passes(cli, flight, tmp_path):
+    """One-pass reading takes a tile's intensity scale from its first chunk. A tile whose later
+    chunks are brighter (8-bit-looking start, 12-bit values later) makes the stage read every
+    file again with the first pass, record why, and normalise by the right full scale."""
+    import laspy
+
+    a, b = _split_laz(flight)
+    las = laspy.read(b)
+    big = laspy.LasData(las.header)
+    big.points = laspy.ScaleAwarePointRecord(np.tile(las.points.array, 4), las.header.point_format,
+                                             las.header.scales, las.header.offsets)
+    n = len(big.points)
+    big.intensity = np.where(np.arange(n) < 10_000, 200, 3000).astype(np.uint16)  # 4 x 10 000-pt chunks
+    big.write(b)
+    rec, _ = _run_recoverable(cli, flight, tmp_path, "lidar", "--set", "lidar.chunk_points=10000")
+    st = _lidar_stats(rec)
+    assert st["decode_passes"] == 2
+    assert "part_1.laz" in st["one_pass_fallback"] and "full scale 255" in st["one_pass_fallback"]
+    assert not _skips(rec, "part_1.laz")
 
 
 def test_las_without_intensity_is_skipped_other_tile_used(cli, flight, tmp_path):

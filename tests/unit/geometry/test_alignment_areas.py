@@ -2,7 +2,12 @@
 
 import numpy as np
 
-from levee_inspect.geometry.alignment import apply_h, frame_homography, ground_homography, time_offset_shift_px
+from levee_inspect.geometry.alignment import (
+    apply_h,
+    frame_homography,
+    ground_homography,
+    time_offset_shift_px,
+)
 from levee_inspect.geometry.areas import aggregate, merge_detections
 from levee_inspect.geometry.camera import CameraModel
 from levee_inspect.geometry.pose import CameraPose

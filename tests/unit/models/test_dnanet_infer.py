@@ -54,3 +54,31 @@ def test_input_scale_runs_reduced_and_returns_full_size(tmp_path):
     with torch.inference_mode():
         ref = torch.sigmoid(net(normalise(small))[-1])[0, 0].numpy()
     np.testing.assert_allclose(cv2.resize(p, (32, 20), interpolation=cv2.INTER_AREA), ref, atol=0.05)
+
+
+def test_conv_bn_folding_keeps_the_outputs_and_removes_every_batchnorm():
+    import copy
+
+    from levee_inspect.models.infer import fuse_conv_bn
+
+    torch.manual_seed(3)
+    net = DNANet(**ARCH)
+    # non-trivial running statistics and affine parameters, as after training
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.3, 0.3)
+    net.eval()
+    x = normalise(np.random.default_rng(4).integers(0, 256, (2, 24, 40), dtype=np.uint8))
+    with torch.inference_mode():
+        ref = net(x)
+        fused = fuse_conv_bn(copy.deepcopy(net))
+        out = fused(x)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())
+    for a, b in zip(out, ref, strict=True):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), atol=1e-5)
+    with np.testing.assert_raises(ValueError):
+        fuse_conv_bn(DNANet(**ARCH).train())
