@@ -10,6 +10,7 @@ squares fit; sanity checks guard the result; the rig's prior is the last fallbac
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import cv2
@@ -137,59 +138,77 @@ def _area_based(step: str, gray: np.ndarray, bgr: np.ndarray, f: float, prior_de
     return rep
 
 
+def _pair_threads() -> int:
+    return min(2, os.cpu_count() or 1)
+
+
+def _calibrate_pair(row: dict, info: dict, lidar_dir: Path | None, cfg) -> tuple[dict, tuple | None, float | None]:
+    """One calibration pair through the chain: (record for extrinsics.json, (thermal pts, full-res
+    RGB pts) to pool or None, its distance from the rig's nominal mount in thermal px)."""
+    from levee_inspect.imaging.matching import BACKENDS, register_pair
+
+    gray = thermal_gray(row)
+    bgr, red, f = rgb_for_matching(row, info)
+    prior_full = prior_homography(row, info, lidar_dir)
+    S = scale_h(1.0 / red)  # full-res RGB px -> decoded px
+    # chain: the feature backends (network, then classical), then mutual information,
+    # then ECC, then the prior; the first measured transform that passes the checks wins
+    feats = tuple(m for m in cfg.fallback if m in BACKENDS)
+    rep = register_pair(gray, bgr, method=cfg.method, model=cfg.model, ratio=cfg.ratio,
+                        slope_deg=cfg.slope_deg or None, prior_H=S @ prior_full, rgb_scale_to_thermal=f,
+                        ransac=cfg.ransac, thresh_px=cfg.thresh_px, fallback=feats)
+    steps = list(rep["fallbacks"])
+    for step in (x for x in cfg.fallback if x in ("mi", "ecc")):
+        if rep["ok"] and _corner_dev_px(np.linalg.inv(S) @ np.asarray(rep["H"]), prior_full, info) \
+                <= cfg.max_prior_dev_px:
+            break
+        rep = _area_based(step, gray, bgr, f, S @ prior_full, cfg, rep)
+        steps.append({k: v for k, v in rep.items() if k in ("step", "ok", "reasons", "nmi", "nmi_prior", "params")})
+    rec = {"frame": row["stem"], "delta_t_s": row["delta_t_s"], "method": rep["method_used"], "ok": bool(rep["ok"]),
+           "n_matches": int(rep["n_matches"]), "n_inliers": int(rep["n_inliers"]), "steps": steps}
+    if not rep["ok"]:
+        return rec, None, None
+    dev = 0.0
+    if rep["H"] is not None:
+        # physical plausibility: a rigid mount cannot be far from its nominal geometry
+        H_full = np.linalg.inv(S) @ np.asarray(rep["H"], dtype=np.float64)
+        dev = _corner_dev_px(H_full, prior_full, info)
+        rec["prior_dev_px"] = dev
+        if dev > cfg.max_prior_dev_px:
+            rec["ok"] = False
+            rec["rejected"] = f"{dev:.1f} thermal px from the rig's nominal mounting (> {cfg.max_prior_dev_px:g})"
+            return rec, None, None
+    S_inv = np.linalg.inv(S)
+    if rep.get("inliers_t"):
+        pts_r_full = apply_h(S_inv, np.asarray(rep["inliers_r"]))
+        return rec, (np.asarray(rep["inliers_t"], dtype=np.float64), pts_r_full), dev
+    if rep["H"] is not None:
+        # a transform without point sets (MI, ECC): sample it on a grid so it can be pooled
+        g = np.mgrid[0:gray.shape[1]:64, 0:gray.shape[0]:64].reshape(2, -1).T.astype(np.float64)
+        return rec, (g, apply_h(S_inv @ np.asarray(rep["H"], dtype=np.float64), g)), dev
+    return rec, None, None
+
+
 def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, cfg) -> dict:
     """Pool the inliers of cfg.n_pairs matched pairs into one thermal->full-res-RGB transform.
     Returns a JSON-able dict (H_thermal_to_rgb, delta_t_std_s, pairs, residuals, fallbacks)."""
-    from levee_inspect.imaging.matching import BACKENDS, assess_transform, pooled_least_squares, register_pair
+    from levee_inspect.imaging.matching import assess_transform, pooled_least_squares
 
     rig = info.get("rig_extrinsics") or {}
     if cfg.use_rig_extrinsics and rig.get("H_thermal_to_rgb") is not None:
         return {"H_thermal_to_rgb": rig["H_thermal_to_rgb"], "delta_t_std_s": float(rig.get("delta_t_std_s", 0.0)),
                 "method": "rig", "pairs": [], "n_inliers": 0, "fallbacks": [], "residual_px": None, "ok": True}
     chosen, _cand = choose_pairs(rows, cfg.n_pairs, cfg.candidates, cfg.dt_tolerance_s)
-    sets, pairs, fallbacks, set_dev = [], [], [], []
-    for i in chosen:
-        row = rows[i]
-        gray = thermal_gray(row)
-        bgr, red, f = rgb_for_matching(row, info)
-        prior_full = prior_homography(row, info, lidar_dir)
-        S = scale_h(1.0 / red)  # full-res RGB px -> decoded px
-        # chain: the feature backends (network, then classical), then mutual information,
-        # then ECC, then the prior; the first measured transform that passes the checks wins
-        feats = tuple(m for m in cfg.fallback if m in BACKENDS)
-        rep = register_pair(gray, bgr, method=cfg.method, model=cfg.model, ratio=cfg.ratio,
-                            slope_deg=cfg.slope_deg or None, prior_H=S @ prior_full, rgb_scale_to_thermal=f,
-                            ransac=cfg.ransac, thresh_px=cfg.thresh_px, fallback=feats)
-        steps = list(rep["fallbacks"])
-        for step in (x for x in cfg.fallback if x in ("mi", "ecc")):
-            if rep["ok"] and _corner_dev_px(np.linalg.inv(S) @ np.asarray(rep["H"]), prior_full, info) \
-                    <= cfg.max_prior_dev_px:
-                break
-            rep = _area_based(step, gray, bgr, f, S @ prior_full, cfg, rep)
-            steps.append({k: v for k, v in rep.items() if k in ("step", "ok", "reasons", "nmi", "nmi_prior", "params")})
-        rec = {"frame": row["stem"], "delta_t_s": row["delta_t_s"], "method": rep["method_used"], "ok": bool(rep["ok"]),
-               "n_matches": int(rep["n_matches"]), "n_inliers": int(rep["n_inliers"]), "steps": steps}
-        pairs.append(rec)
-        if rep["ok"] and rep["H"] is not None:
-            # physical plausibility: a rigid mount cannot be far from its nominal geometry
-            H_full = np.linalg.inv(S) @ np.asarray(rep["H"], dtype=np.float64)
-            dev = _corner_dev_px(H_full, prior_full, info)
-            rec["prior_dev_px"] = dev
-            if dev > cfg.max_prior_dev_px:
-                rec["ok"] = False
-                rec["rejected"] = f"{dev:.1f} thermal px from the rig's nominal mounting (> {cfg.max_prior_dev_px:g})"
-                continue
-        if rep["ok"]:
-            set_dev.append(rec.get("prior_dev_px", 0.0))
-        if rep["ok"] and rep.get("inliers_t"):
-            S_inv = np.linalg.inv(S)
-            pts_r_full = apply_h(S_inv, np.asarray(rep["inliers_r"]))
-            sets.append((np.asarray(rep["inliers_t"], dtype=np.float64), pts_r_full))
-        elif rep["ok"] and rep["H"] is not None:
-            # a transform without point sets (MI, ECC): sample it on a grid so it can be pooled
-            g = np.mgrid[0:gray.shape[1]:64, 0:gray.shape[0]:64].reshape(2, -1).T.astype(np.float64)
-            Hf = np.linalg.inv(S) @ np.asarray(rep["H"], dtype=np.float64)
-            sets.append((g, apply_h(Hf, g)))
+    # the pairs are independent: two threads (OpenCV, torch and the MI warps release the GIL);
+    # results are taken in pair order, so the outcome does not depend on the scheduling
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=max(1, min(len(chosen), _pair_threads()))) as pool:
+        results = list(pool.map(lambda i: _calibrate_pair(rows[i], info, lidar_dir, cfg), chosen))
+    pairs = [r[0] for r in results]
+    sets = [r[1] for r in results if r[1] is not None]
+    set_dev = [r[2] for r in results if r[1] is not None]
+    fallbacks: list[dict] = []
     used = [p for p in pairs if p["ok"]]
     H, method, residual = None, "prior", None
     shape_t = (int(info["thermal_cam"]["height"]), int(info["thermal_cam"]["width"]))

@@ -47,6 +47,7 @@ near it) by more than max_dev_deg is rejected.
 
 from __future__ import annotations
 
+import threading
 from abc import ABC, abstractmethod
 from pathlib import Path
 
@@ -173,6 +174,7 @@ class OpenCVBackend(FeatureBackend):
 
 
 _BACKEND_CACHE: dict = {}
+_BACKEND_LOCK = threading.Lock()
 
 
 def get_backend(name: str, **kw) -> FeatureBackend:
@@ -180,9 +182,10 @@ def get_backend(name: str, **kw) -> FeatureBackend:
     if name not in BACKENDS:
         raise ValueError(f"unknown method {name!r}; allowed: {', '.join(BACKENDS)}")
     key = (name, tuple(sorted(kw.items())))
-    if key not in _BACKEND_CACHE:
-        _BACKEND_CACHE[key] = SuperPointBackend(**kw) if name == "superpoint" else OpenCVBackend(name, **kw)
-    return _BACKEND_CACHE[key]
+    with _BACKEND_LOCK:  # calibration pairs run in threads: load the weights once
+        if key not in _BACKEND_CACHE:
+            _BACKEND_CACHE[key] = SuperPointBackend(**kw) if name == "superpoint" else OpenCVBackend(name, **kw)
+        return _BACKEND_CACHE[key]
 
 
 def _as_gray_u8(img: np.ndarray) -> np.ndarray:
