@@ -19,6 +19,7 @@ import hashlib
 import json
 import os
 import shutil
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -61,6 +62,7 @@ class Cache:
         (self.root / "tmp").mkdir(parents=True, exist_ok=True)
         (self.root / "runs").mkdir(parents=True, exist_ok=True)
         self._hash_memo: dict | None = None
+        self._memo_lock = threading.Lock()  # a background flight stage hashes files too
 
     def sweep_tmp(self) -> int:
         """Remove temp dirs left by runs that died (named <pid>-<uuid>; the pid is gone)."""
@@ -168,6 +170,10 @@ class Cache:
         return h
 
     def _load_memo(self) -> dict:
+        with self._memo_lock:
+            return self._load_memo_locked()
+
+    def _load_memo_locked(self) -> dict:
         if self._hash_memo is None:
             self._dirty = False
             try:

@@ -80,6 +80,7 @@ class RunSettings:
     progress: bool = True
     debug: bool = False
     fail_at_frame: str | None = None  # test hook: raise inside this frame
+    overlap: bool = False  # flight stages in a background thread beside independent frame stages
 
     def runtime(self) -> dict:
         return {"device": self.device, "debug": self.debug, "fail_at_frame": self.fail_at_frame,
@@ -114,12 +115,38 @@ class StageReport:
     key: str = ""
     status: str = "miss"  # hit | miss | partial
     seconds: float = 0.0
+    start_s: float = 0.0  # since the run started (flight stages may overlap frame stages)
     frames_total: int = 0
     frames_computed: int = 0
     frames_cached: int = 0
     skipped: list[dict] = field(default_factory=list)
     summary: str = ""
     reason: str = ""
+
+
+class _Background:
+    """A flight stage running in a daemon thread (Ctrl-C does not wait for it); join() re-raises
+    its exception in the calling thread."""
+
+    def __init__(self, fn, *args):
+        import threading
+
+        self._exc: BaseException | None = None
+
+        def target():
+            try:
+                fn(*args)
+            except BaseException as exc:  # noqa: BLE001 - handed to join()
+                self._exc = exc
+
+        self._thread = threading.Thread(target=target, name=f"stage-{args[0] if args else ''}", daemon=True)
+        self._thread.start()
+
+    def join(self, raise_error: bool = True) -> None:
+        self._thread.join()
+        if raise_error and self._exc is not None:
+            exc, self._exc = self._exc, None
+            raise exc
 
 
 class Runner:
@@ -184,17 +211,28 @@ class Runner:
         run_id = time.strftime("%Y%m%dT%H%M%S", time.gmtime(t_start)) + "-" + uuid.uuid4().hex[:6]
         order = self.pipeline.until(self.settings.until) if self.settings.until else list(self.pipeline.order)
         self.cache.sweep_tmp()  # debris of runs that were killed
+        self._t0 = time.perf_counter()
         executor = None
+        background: dict[str, _Background] = {}
         try:
-            for sid in order:
+            for k, sid in enumerate(order):
                 node = self.pipeline.nodes[sid]
+                for dep in self._deps(sid):
+                    if dep in background:
+                        background.pop(dep).join()  # re-raises the stage's error here
                 if node.cls.level == "frame":
                     if executor is None:
                         executor = make_executor(self.settings.executor, self.settings.workers, self.settings.scheduler)
                     self._run_frame_stage(sid, executor)
+                elif self._overlap(sid, order[k + 1:]):
+                    background[sid] = _Background(self._run_flight_stage, sid)
                 else:
                     self._run_flight_stage(sid)
+            for sid in list(background):
+                background.pop(sid).join()
         finally:
+            for b in background.values():  # an error elsewhere: let running stages finish publishing
+                b.join(raise_error=False)
             if executor is not None:
                 executor.close()
             self.cache.save_memo()
@@ -203,6 +241,19 @@ class Runner:
         if self.settings.out_dir is not None:
             self._deliver(order, record)
         return record
+
+    def _deps(self, sid: str) -> list[str]:
+        return [ref for ref in self.pipeline.nodes[sid].inputs.values() if not ref.startswith("$")]
+
+    def _overlap(self, sid: str, rest: list[str]) -> bool:
+        """Run flight stage sid in a background thread when the next stage does not need it and
+        that is a frame stage (its workers and sid then share the cores instead of one idling):
+        e.g. the LiDAR rasters while enhance and segment run. Outputs do not depend on it; only
+        the stages' wall-clock seconds overlap (run.json gives each stage's start)."""
+        if not self.settings.overlap or not rest:
+            return False
+        nxt = rest[0]
+        return sid not in self._deps(nxt) and self.pipeline.nodes[nxt].cls.level == "frame"
 
     def _run_flight_stage(self, sid: str) -> None:
         node = self.pipeline.nodes[sid]
@@ -213,6 +264,7 @@ class Runner:
         self.key_docs[sid] = doc
         rep.key = key
         t0 = time.perf_counter()
+        rep.start_s = t0 - self._t0
         if sid in self.settings.force:
             self.cache.force_remove(node.cls.name, key)
         man = self.cache.lookup(node.cls.name, key)
@@ -280,6 +332,7 @@ class Runner:
         node = self.pipeline.nodes[sid]
         rep = StageReport(sid=sid, type=node.type, level="frame")
         t0 = time.perf_counter()
+        rep.start_s = t0 - self._t0
         base = self._base_doc(sid)
         frames, upstream_skips = self._frame_list(sid)
         config_json = canonical_json(self.config.slice(sid))
@@ -364,7 +417,7 @@ class Runner:
             r = self.reports[sid]
             stages[sid] = {
                 "type": r.type, "level": r.level, "key": r.key, "cache": r.status,
-                "seconds": round(r.seconds, 3), "frames_total": r.frames_total,
+                "seconds": round(r.seconds, 3), "start_s": round(r.start_s, 3), "frames_total": r.frames_total,
                 "frames_computed": r.frames_computed, "frames_cached": r.frames_cached,
                 "frames_skipped": len([s for s in r.skipped if "frame" in s]),
                 "skipped": r.skipped, "summary": r.summary,

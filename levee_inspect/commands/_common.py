@@ -35,6 +35,9 @@ def run_options(fn):
                   help="Cache folder (default $LEVEE_INSPECT_CACHE or ~/.cache/levee_inspect/cache).")
     @click.option("--device", default="cpu", show_default=True, help="Torch device for model stages.")
     @click.option("--no-progress", is_flag=True, help="No progress bars.")
+    @click.option("--overlap/--no-overlap", default=None,
+                  help="Run a flight-level stage beside the frame stages that do not need it (default: on with "
+                       "process/dask, off with serial).")
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         return fn(*args, **kwargs)
@@ -43,7 +46,7 @@ def run_options(fn):
 
 
 def build_runner(flight_dir, configs, pipeline, sets, out_dir, until, force, executor, workers, scheduler,
-                 cache_dir, device, no_progress, debug=False, default_out=True) -> Runner:
+                 cache_dir, device, no_progress, debug=False, default_out=True, overlap=None) -> Runner:
     pipe = load_pipeline(resolve_pipeline_path(pipeline))
     cfg = resolve_config(pipe.config_classes(), list(configs), list(sets), pipeline_name=pipe.name)
     flight = Path(flight_dir)
@@ -56,5 +59,6 @@ def build_runner(flight_dir, configs, pipeline, sets, out_dir, until, force, exe
         out_dir=Path(out_dir) if out_dir else None,
         executor=executor, workers=workers or (os.cpu_count() or 1), scheduler=scheduler, device=device,
         until=until, force=tuple(force), progress=not no_progress, debug=debug,
+        overlap=(executor != "serial") if overlap is None else bool(overlap),
     )
     return Runner(pipe, cfg, flight, settings)

@@ -128,6 +128,11 @@ class Raster:
                 self.__dict__["_stats"] = (float(fin.min()), float(fin.max()), med)
         return self.__dict__["_stats"]
 
+    def remember_stats(self, stats) -> None:
+        """Give finite_stats() a known (min, max, median) (e.g. stored with a memory-mapped
+        raster) so it is not recomputed over the whole grid; None = no finite cell."""
+        self.__dict__["_stats"] = None if stats is None else tuple(float(v) for v in stats)
+
     def save_npz(self, path: str | Path) -> None:
         crs_wkt = "" if self.crs is None else self.crs.to_wkt()
         np.savez_compressed(

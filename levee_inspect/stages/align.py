@@ -1,11 +1,13 @@
 """align (frame): bring the RGB and the LiDAR intensity image into the thermal frame's pixel
 grid (paper 3.3.2), after the time-offset compensation of eq. 4.
 
-Outputs per frame: rgb.jpg (the RGB crop), lidar.npz with `intensity8` (0..255 float32, NaN
-outside LiDAR coverage) and `void` (true voids: water), for the paper's "ortho" point-cloud
-image (rasters seen through the RGB camera at the pixels the thermal frame maps to, i.e.
-cropped like the RGB) and, as `direct_*`, the LiDAR rasters projected straight through the
-thermal pose; align.json with the GSD, the shift and the homography used."""
+Outputs per frame: rgb.jpg (the RGB crop), lidar.npz with the LiDAR view rank uses: intensity
+(0..255, NaN outside LiDAR coverage) and void (true voids: water) per ray-casting cell
+(lidar_step_px), read back at the thermal grid with `load_lidar_view`. The default is the
+paper's "ortho" point-cloud image (rasters seen through the RGB camera at the pixels the
+thermal frame maps to, i.e. cropped like the RGB); "direct" projects the LiDAR rasters straight
+through the thermal pose (direct_too stores both). align.json: the GSD, the shift and the
+homography used."""
 
 from __future__ import annotations
 
@@ -83,23 +85,47 @@ class Align(FrameStage):
         want = {"intensity": rasters["intensity"], "void": rasters["void"]}
         shp = (cam_t.height, cam_t.width)
 
-        def up(a):
-            # nearest upsampling keeps NaN (no coverage) and voids crisp
-            return cv2.resize(a.reshape(sub).astype(np.float32), (sub[1] * k, sub[0] * k),
-                              interpolation=cv2.INTER_NEAREST)[: shp[0], : shp[1]]
+        def cells(a):
+            return a.reshape(sub).astype(np.float32)
 
-        ortho, _ = sample_raster_through_pixels(cam_r, pose_r, uv_r, want, dsm)
-        out = {"ortho_intensity8": up(ortho["intensity"] * 255.0), "ortho_void": up(ortho["void"]) > 0.5}
+        views = {}
+        if self.config.direct_too or self.config.lidar_view == "ortho":
+            ortho, _ = sample_raster_through_pixels(cam_r, pose_r, uv_r, want, dsm)
+            views["ortho"] = ortho
         if self.config.direct_too or self.config.lidar_view == "direct":
             direct, _ = sample_raster_through_pixels(cam_t, pose_t, uv_t, want, dsm)
-            out["direct_intensity8"] = up(direct["intensity"] * 255.0)
-            out["direct_void"] = up(direct["void"]) > 0.5
+            views["direct"] = direct
         v = self.config.lidar_view
-        out["intensity8"] = out[f"{v}_intensity8"]
-        out["void"] = out[f"{v}_void"]
-        np.savez_compressed(out_dir / "lidar.npz", **out)
+        # stored at the ray-casting resolution (one value per k x k block); load_lidar_view
+        # upsamples: a quarter of the thermal grid each way carries all there is
+        out = {"step_px": np.int32(k), "shape": np.array(shp, dtype=np.int32),
+               "intensity8_cells": cells(views[v]["intensity"] * 255.0), "void_cells": cells(views[v]["void"]) > 0.5}
+        for name, view in views.items():
+            if name != v:
+                out[f"{name}_intensity8_cells"] = cells(view["intensity"] * 255.0)
+                out[f"{name}_void_cells"] = cells(view["void"]) > 0.5
+        np.savez(out_dir / "lidar.npz", **out)
+        inten8, void = load_lidar_view(out_dir)
         meta = {"gsd_m": gsd, "agl_m": agl, "shift_px": [float(shift[0]), float(shift[1])],
-                "H_i": H_i.tolist(), "rgb_reduce": red, "void_fraction": float(out["void"].mean()),
-                "lidar_coverage": float(np.isfinite(out["intensity8"]).mean())}
+                "H_i": H_i.tolist(), "rgb_reduce": red, "void_fraction": float(void.mean()),
+                "lidar_coverage": float(np.isfinite(inten8).mean())}
         write_json(out_dir / "align.json", meta)
         return meta
+
+
+def load_lidar_view(align_dir: Path, view: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(intensity8 (H, W) float32 0..255, NaN outside LiDAR coverage; void (H, W) bool) of one
+    frame's align output, upsampled (nearest: NaN and voids stay crisp) from the ray-casting
+    cells to the thermal grid. view: None (the one rank uses), or "ortho" / "direct" when the
+    stage stored both (align.direct_too)."""
+    with np.load(Path(align_dir) / "lidar.npz") as d:
+        k = int(d["step_px"])
+        h, w = (int(x) for x in d["shape"])
+        pre = "" if view is None or f"{view}_intensity8_cells" not in d.files else f"{view}_"
+        inten, void = d[f"{pre}intensity8_cells"], d[f"{pre}void_cells"]
+
+    def up(a):
+        rows, cols = a.shape
+        return cv2.resize(a.astype(np.float32), (cols * k, rows * k), interpolation=cv2.INTER_NEAREST)[:h, :w]
+
+    return up(inten), up(void) > 0.5

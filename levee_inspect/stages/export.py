@@ -6,6 +6,7 @@ predicted masks (masks/<stem>.png) that `evaluate` scores."""
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import cv2
@@ -33,7 +34,7 @@ class Export(FlightStage):
     inputs = ("areas", "frames", "enhanced", "segmented", "dilated", "aligned", "lidar")
     deliverables = ("*",)
     code_modules = ("levee_inspect.io.outputs", "levee_inspect.io.kml", "levee_inspect.io.hazards",
-                    "levee_inspect.io.report")
+                    "levee_inspect.io.report", "levee_inspect.stages.align")
 
     def run(self, inputs, out_dir: Path, ctx):
         from levee_inspect.io.hazards import HazardArea
@@ -59,8 +60,7 @@ class Export(FlightStage):
             seg = inputs["segmented"]
             (out_dir / "masks").mkdir(exist_ok=True)
             for fid, p in seg.frames.items():
-                labels = np.load(Path(p) / "segment.npz")["labels"]
-                cv2.imwrite(str(out_dir / "masks" / f"{fid}.png"), np.where(labels > 0, 255, 0).astype(np.uint8))
+                shutil.copyfile(Path(p) / "mask.png", out_dir / "masks" / f"{fid}.png")
                 n_masks += 1
         return {"summary": f"{len(areas)} areas, {n_masks} masks"}
 
@@ -70,8 +70,9 @@ class Export(FlightStage):
             return {}
         img_t = cv2.imread(str(Path(enh.frames[fid]) / "enhanced.png"), cv2.IMREAD_GRAYSCALE)
         rgb = cv2.imread(str(Path(ali.frames[fid]) / "rgb.jpg"), cv2.IMREAD_COLOR)
-        lid = np.load(Path(ali.frames[fid]) / "lidar.npz")
-        inten, void = lid["intensity8"], lid["void"]
+        from levee_inspect.stages.align import load_lidar_view
+
+        inten, void = load_lidar_view(Path(ali.frames[fid]))
         lid8 = np.nan_to_num(inten, nan=0.0).clip(0, 255).astype(np.uint8)
         lid_bgr = cv2.cvtColor(lid8, cv2.COLOR_GRAY2BGR)
         lid_bgr[void] = (255, 80, 0)  # true voids (water) in blue

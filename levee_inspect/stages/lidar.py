@@ -102,6 +102,8 @@ class Lidar(FlightStage):
             idx = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
             dsm_vals = dsm_vals[tuple(idx)]
         g = lr.dsm_m
+        # the DSM's height range and median, once: every ray cast of the frame stages needs them
+        dsm_stats = g.with_values(dsm_vals.astype(np.float32)).finite_stats()
         # one .npy per raster so frame stages can memory-map them instead of decoding a zip
         for name, arr in (("dsm_m", dsm_vals.astype(np.float32)), ("dtm_m", dtm.astype(np.float32)),
                           ("intensity", inten.values.astype(np.float32)), ("count", lr.count.values.astype(np.int32)),
@@ -112,7 +114,7 @@ class Lidar(FlightStage):
         occ = lr.count.values > 0
         density = float(lr.count.values[occ].mean() / cell_area) if occ.any() else 0.0
         grid = {"x0": g.x0, "y0": g.y0, "cell_m": g.cell_m, "shape": list(g.shape), "crs_wkt": info["crs_wkt"],
-                "dtm_source": lr.dtm_source}
+                "dtm_source": lr.dtm_source, "dsm_stats": None if dsm_stats is None else list(dsm_stats)}
         write_json(out_dir / "grid.json", grid)
         stats = {"n_points": n_pts, "density_per_m2": density, "cell_m": cell_m, "density_first_chunk_per_m2": density0, "void_fraction": float(void.mean()),
                  "decode_passes": 1 if fallback is None else 2, "one_pass_fallback": fallback,
@@ -175,5 +177,8 @@ def load_rasters(lidar_dir: Path) -> dict:
 
     grid = read_json(Path(lidar_dir) / "grid.json")
     crs = CRS.from_wkt(grid["crs_wkt"])
-    return {k: Raster(np.load(Path(lidar_dir) / f"{k}.npy", mmap_mode="r"), grid["x0"], grid["y0"], grid["cell_m"], crs)
-            for k in RASTERS}
+    out = {k: Raster(np.load(Path(lidar_dir) / f"{k}.npy", mmap_mode="r"), grid["x0"], grid["y0"], grid["cell_m"], crs)
+           for k in RASTERS}
+    if "dsm_stats" in grid:
+        out["dsm_m"].remember_stats(grid["dsm_stats"])
+    return out

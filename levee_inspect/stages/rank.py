@@ -35,11 +35,12 @@ class Rank(FlightStage):
     version = "1"
     Config = RankConfig
     inputs = ("frames", "enhanced", "dilated", "aligned")
-    code_modules = ("levee_inspect.imaging.ranking", "levee_inspect.imaging.dilation")
+    code_modules = ("levee_inspect.imaging.ranking", "levee_inspect.imaging.dilation", "levee_inspect.stages.align")
 
     def run(self, inputs, out_dir: Path, ctx):
         from levee_inspect.imaging.dilation import unpack
         from levee_inspect.imaging.ranking import measure_region, score, urgency
+        from levee_inspect.stages.align import load_lidar_view
 
         c = self.config
         dil, enh, ali = inputs["dilated"], inputs["enhanced"], inputs["aligned"]
@@ -61,8 +62,7 @@ class Rank(FlightStage):
             raw = unpack({k[4:]: d[k] for k in ("raw_boxes", "raw_dilated", "raw_masks")})
             grown = unpack({k[4:]: d[k] for k in ("dil_boxes", "dil_dilated", "dil_masks")})
             temp_c = np.load(Path(enh.frames[fid]) / "temp_c.npy")
-            lid = np.load(Path(ali.frames[fid]) / "lidar.npz")
-            inten, void = lid["intensity8"], lid["void"]
+            inten, void = load_lidar_view(Path(ali.frames[fid]))
             gsd = float(read_json(Path(ali.frames[fid]) / "align.json")["gsd_m"])
             n_frames_det += 1
             n_det_raw += len(raw)

@@ -75,6 +75,9 @@ class Segment(FrameStage):
         labels = lut[labels]
         np.savez_compressed(out_dir / "segment.npz", labels=labels.astype(np.int32),
                             prob=np.round(prob * 255).astype(np.uint8))
+        # the predicted mask as export delivers it (masks/<stem>.png), made once per frame here
+        # rather than on every export rerun
+        cv2.imwrite(str(out_dir / "mask.png"), np.where(labels > 0, 255, 0).astype(np.uint8))
         return {
             "n_regions": len(keep),
             "regions": [{"label": i, "area_px": r.area_px, "bbox": list(r.bbox), "centroid": list(r.centroid)}

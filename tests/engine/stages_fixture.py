@@ -139,3 +139,59 @@ class BatchSquare(Square):
         pre = getattr(self, "_pre", {}).pop(frame_id, None)
         meta = super().run_frame(frame_id, inputs, out_dir)
         return dict(meta, prefetched=pre is not None)
+
+
+class SlowConfig(StageConfig):
+    seconds: float = 0.4
+    fail: bool = False
+
+
+class Slow(FlightStage):
+    """A flight stage that takes a while (like the LiDAR rasters) and that square does not need."""
+
+    name = "slow"
+    Config = SlowConfig
+    inputs = ("src",)
+
+    def run(self, inputs, out_dir, ctx):
+        import time
+
+        from levee_inspect.errors import InputError
+
+        time.sleep(self.config.seconds)
+        if self.config.fail:
+            raise InputError("slow stage failed on purpose", path=inputs["src"].path)
+        rows = json.loads((inputs["src"].path / "rows.json").read_text())
+        (out_dir / "n.txt").write_text(str(len(rows)))
+        return {}
+
+
+class CombineConfig(StageConfig):
+    pass
+
+
+class Combine(FlightStage):
+    name = "combine"
+    Config = CombineConfig
+    inputs = ("sq", "slow")
+    deliverables = ("*.txt",)
+
+    def run(self, inputs, out_dir, ctx):
+        fs = inputs["sq"]
+        total = sum(float((p / "v.txt").read_text()) for p in fs.frames.values())
+        n = (inputs["slow"].path / "n.txt").read_text()
+        (out_dir / "combined.txt").write_text(f"{n} {total!r}\n")
+        return {}
+
+
+DAG_REGISTRY = dict(REGISTRY, slow=f"{__name__}:Slow", combine=f"{__name__}:Combine")
+
+DAG_SPEC = {
+    "name": "numbers_dag",
+    "stages": {
+        "src": {"type": "source", "inputs": {"flight": "$flight"}},
+        "slow": {"type": "slow", "inputs": {"src": "src"}},
+        "square": {"type": "square", "inputs": {"src": "src"}},
+        "combine": {"type": "combine", "inputs": {"sq": "square", "slow": "slow"}},
+    },
+}

@@ -199,3 +199,38 @@ def test_temp_debris_of_dead_runs_is_swept(flight, tmp_path):
     mine.mkdir()
     make_runner(flight, tmp_path).run()
     assert not dead.exists() and mine.exists()
+
+
+def _dag_runner(flight, tmp_path, sets=(), **kw):
+    pipe = build_pipeline(sf.DAG_SPEC, registry=sf.DAG_REGISTRY)
+    assert pipe.order == ["src", "slow", "square", "combine"]
+    cfg = resolve_config(pipe.config_classes(), [], list(sets))
+    st = RunSettings(cache_dir=tmp_path / kw.pop("cache", "cache"), out_dir=tmp_path / kw.pop("out", "out"),
+                     progress=False, **kw)
+    return Runner(pipe, cfg, flight, st)
+
+
+def test_flight_stage_overlaps_the_frame_stage_that_does_not_need_it(flight, tmp_path):
+    r_off = _dag_runner(flight, tmp_path, cache="c1", out="o1", executor="process", workers=2, overlap=False).run()
+    r_on = _dag_runner(flight, tmp_path, cache="c2", out="o2", executor="process", workers=2, overlap=True).run()
+    assert keys(r_on) == keys(r_off)
+    assert (tmp_path / "o1" / "combined.txt").read_bytes() == (tmp_path / "o2" / "combined.txt").read_bytes()
+    assert (tmp_path / "o2" / "combined.txt").read_text() == "5 55.0\n"
+    on, off = r_on["stages"], r_off["stages"]
+    # off: square starts after slow ended; on: square starts while slow is still running
+    assert off["square"]["start_s"] >= off["slow"]["start_s"] + off["slow"]["seconds"] - 1e-3
+    assert on["square"]["start_s"] < on["slow"]["start_s"] + on["slow"]["seconds"]
+    # combine needs slow: it waits for it
+    assert on["combine"]["start_s"] >= on["slow"]["start_s"] + on["slow"]["seconds"] - 1e-3
+
+
+def test_error_in_an_overlapped_stage_reaches_the_caller(flight, tmp_path):
+    from levee_inspect.errors import InputError
+
+    run = _dag_runner(flight, tmp_path, sets=["slow.fail=true"], executor="process", workers=2, overlap=True)
+    with pytest.raises(InputError, match="slow stage failed on purpose"):
+        run.run()
+    assert "combine" not in run.reports
+    # square ran beside it and was published: a rerun after the fix reuses it
+    r = _dag_runner(flight, tmp_path, executor="process", workers=2, overlap=True).run()
+    assert r["stages"]["square"]["cache"] == "hit" and r["stages"]["slow"]["cache"] == "miss"

@@ -236,3 +236,19 @@ def test_world_to_pixel_occlusion():
     assert vis.all()  # without a DSM: geometry only
     _, vis = world_to_pixel(CAM, p, pts, dsm=dsm)
     assert vis.tolist() == [False, True, True]
+
+
+def test_finite_stats_once_and_remembered():
+    v = np.array([[1.0, np.nan, 3.0], [4.0, 5.0, np.nan]], dtype=np.float32)
+    r = Raster(v, 0.0, 2.0, 1.0)
+    lo, hi, med = r.finite_stats()
+    assert (lo, hi) == (1.0, 5.0) and med == 1.0  # median over every 7th cell: the first one
+    r.values = np.zeros((2, 3), dtype=np.float32)  # computed once: in-place changes are not seen
+    assert r.finite_stats() == (1.0, 5.0, 1.0)
+    assert Raster(np.full((2, 2), np.nan), 0.0, 2.0, 1.0).finite_stats() is None
+    r2 = Raster(v, 0.0, 2.0, 1.0)
+    r2.remember_stats((0.5, 9.0, 2.0))
+    assert r2.finite_stats() == (0.5, 9.0, 2.0)
+    # sampling gathers float32 cells and returns float64
+    out = r.with_values(v).sample(np.array([[0.5, 1.5], [2.5, 0.5]]), method="nearest")
+    assert out.dtype == np.float64 and out[0] == 1.0 and np.isnan(out[1])
