@@ -123,12 +123,15 @@ def main(argv=None) -> int:
     rec = json.loads((work / "cold" / "run.json").read_text())
     warm = json.loads((work / "warm" / "run.json").read_text())
     stages = {sid: s["seconds"] for sid, s in rec["stages"].items()}
+    starts = {sid: s.get("start_s") for sid, s in rec["stages"].items()}
     print(f"flight {flight} ({floor['n_thermal']} thermal, {floor['n_rgb']} RGB at 1/{floor['rgb_reduce']}, "
           f"{floor['lidar_points']} LiDAR points); executor {a.executor} x{a.workers}")
-    print(f"{'stage':<12}{'cache':>7}{'seconds':>10}{'frames/s':>10}")
-    for sid, s in rec["stages"].items():
+    print(f"{'stage':<12}{'cache':>7}{'start s':>9}{'seconds':>10}{'frames/s':>10}")
+    for sid, s in sorted(rec["stages"].items(), key=lambda kv: kv[1].get("start_s", 0.0)):
         fps = (s["frames_computed"] / s["seconds"]) if s["level"] == "frame" and s["seconds"] > 0 else None
-        print(f"{sid:<12}{s['cache']:>7}{s['seconds']:>10.2f}{(f'{fps:.2f}' if fps else '-'):>10}")
+        print(f"{sid:<12}{s['cache']:>7}{s.get('start_s', 0.0):>9.2f}{s['seconds']:>10.2f}"
+              f"{(f'{fps:.2f}' if fps else '-'):>10}")
+    print("(a flight stage may run beside the frame stages that do not need it: compare start + seconds)")
     hits = sum(1 for s in warm["stages"].values() if s["cache"] == "hit")
     print(f"io floor {io_s:.1f} s (thermal {floor['thermal_s']:.1f}, rgb {floor['rgb_s']:.1f}, lidar {floor['lidar_s']:.1f})")
     print(f"cold {cold_s:.1f} s, warm {warm_s:.1f} s ({hits}/{len(warm['stages'])} stages hit), "
@@ -136,7 +139,7 @@ def main(argv=None) -> int:
     shutil.rmtree(work, ignore_errors=True)
     print(json.dumps({"cold_s": round(cold_s, 2), "warm_s": round(warm_s, 2), "io_floor_s": round(io_s, 2),
                       "ratio_cold_to_floor": round(cold_s / io_s, 2) if io_s > 0 else None,
-                      "peak_rss_mb": round(max(rss_cold, rss_warm), 1), "stages": stages,
+                      "peak_rss_mb": round(max(rss_cold, rss_warm), 1), "stages": stages, "stage_start_s": starts,
                       "preset": a.preset, "executor": a.executor, "workers": a.workers,
                       "cpu_count": os.cpu_count()}))
     return 0

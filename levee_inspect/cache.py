@@ -92,9 +92,14 @@ class Cache:
         d = self.entry_dir(stage, key)
         m = d / MANIFEST
         if not m.is_file():
-            if d.exists():
+            # a published entry appears whole (one rename of a dir holding its manifest): if the
+            # dir exists now, look again before calling it debris, or a publish that landed
+            # between the two checks would be thrown away
+            if d.exists() and not m.is_file():
                 self._discard(d)
-            return None
+                return None
+            if not m.is_file():
+                return None
         try:
             with open(m, encoding="utf-8") as fh:
                 return json.load(fh)

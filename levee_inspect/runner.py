@@ -125,28 +125,30 @@ class StageReport:
 
 
 class _Background:
-    """A flight stage running in a daemon thread (Ctrl-C does not wait for it); join() re-raises
-    its exception in the calling thread."""
+    """A flight stage running in a daemon thread (Ctrl-C does not wait for it) once the stages in
+    `waits` are done; join() re-raises its exception (or that of a stage it waited for) in the
+    calling thread, every time it is called."""
 
-    def __init__(self, fn, *args):
+    def __init__(self, fn, sid: str, waits: list[_Background] = ()):
         import threading
 
         self._exc: BaseException | None = None
 
         def target():
             try:
-                fn(*args)
+                for w in waits:
+                    w.join()
+                fn(sid)
             except BaseException as exc:  # noqa: BLE001 - handed to join()
                 self._exc = exc
 
-        self._thread = threading.Thread(target=target, name=f"stage-{args[0] if args else ''}", daemon=True)
+        self._thread = threading.Thread(target=target, name=f"stage-{sid}", daemon=True)
         self._thread.start()
 
     def join(self, raise_error: bool = True) -> None:
         self._thread.join()
         if raise_error and self._exc is not None:
-            exc, self._exc = self._exc, None
-            raise exc
+            raise self._exc
 
 
 class Runner:
@@ -217,19 +219,21 @@ class Runner:
         try:
             for k, sid in enumerate(order):
                 node = self.pipeline.nodes[sid]
-                for dep in self._deps(sid):
-                    if dep in background:
-                        background.pop(dep).join()  # re-raises the stage's error here
+                waits = [background[d] for d in self._deps(sid) if d in background]
+                if node.cls.level == "flight" and self._overlap(sid, order[k + 1:]):
+                    # its thread waits for its own inputs: the next frame stage starts now
+                    background[sid] = _Background(self._run_flight_stage, sid, waits=waits)
+                    continue
+                for b in waits:
+                    b.join()  # re-raises the stage's error here
                 if node.cls.level == "frame":
                     if executor is None:
                         executor = make_executor(self.settings.executor, self.settings.workers, self.settings.scheduler)
                     self._run_frame_stage(sid, executor)
-                elif self._overlap(sid, order[k + 1:]):
-                    background[sid] = _Background(self._run_flight_stage, sid)
                 else:
                     self._run_flight_stage(sid)
-            for sid in list(background):
-                background.pop(sid).join()
+            for b in background.values():
+                b.join()
         finally:
             for b in background.values():  # an error elsewhere: let running stages finish publishing
                 b.join(raise_error=False)
@@ -248,8 +252,9 @@ class Runner:
     def _overlap(self, sid: str, rest: list[str]) -> bool:
         """Run flight stage sid in a background thread when the next stage does not need it and
         that is a frame stage (its workers and sid then share the cores instead of one idling):
-        e.g. the LiDAR rasters while enhance and segment run. Outputs do not depend on it; only
-        the stages' wall-clock seconds overlap (run.json gives each stage's start)."""
+        the LiDAR rasters beside enhance, the extrinsics (after the rasters) beside segment.
+        Outputs do not depend on it; only the stages' wall-clock seconds overlap (run.json gives
+        each stage's start)."""
         if not self.settings.overlap or not rest:
             return False
         nxt = rest[0]
