@@ -7,8 +7,9 @@ in the repo), then measures in one run:
   cold_s       `levee-inspect run` on an empty cache;
   warm_s       the rerun after an export-only change (every upstream stage a cache hit);
   per-stage seconds (from run.json), frames/s of frame stages, peak RSS of the process tree.
-Prints a table, then as its last line one JSON object with keys cold_s, warm_s, io_floor_s,
-ratio_cold_to_floor, peak_rss_mb, stages.
+Then the micro-benchmarks (DNA-Net per frame, naive fp32 vs optimised; each matcher step per
+pair). Prints tables, then as its last line one JSON object with keys cold_s, warm_s,
+io_floor_s, ratio_cold_to_floor, peak_rss_mb, stages, stage_start_s, dnanet, matcher.
 
   python benchmarks/bench_pipeline.py [--preset full|sample] [--executor process] [--workers 2]
 """
@@ -76,6 +77,26 @@ def io_floor(flight: Path) -> dict:
     return t
 
 
+def micro_benchmarks() -> dict:
+    """DNA-Net per 640x512 frame (naive fp32 vs the optimised runner) and the matcher steps per
+    pair, one thread each (what one process worker gets): benchmarks/bench_dnanet.py and
+    benchmarks/bench_matcher.py."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import bench_dnanet
+    import bench_matcher
+    import torch
+
+    torch.set_num_threads(1)
+    d = bench_dnanet.bench(str(REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim.pt"), None, 8, None, 4)
+    print(f"DNA-Net per 640x512 frame, 1 thread: naive fp32 {d['s_per_frame_naive_fp32']:.3f} s, optimised fp32 "
+          f"{d['s_per_frame_opt_fp32']:.3f} s, optimised bf16 {d['s_per_frame_opt_bf16']:.3f} s "
+          f"(x{d['s_per_frame_naive_fp32'] / d['s_per_frame_opt_bf16']:.1f})")
+    m = bench_matcher.run(REPO / "sample_data", 3, 1)
+    return {"dnanet": {k: d[k] for k in ("s_per_frame_naive_fp32", "s_per_frame_opt_fp32", "s_per_frame_opt_bf16",
+                                         "input_scale")},
+            "matcher": m}
+
+
 def timed_run(args: list[str]) -> tuple[float, float]:
     """(wall seconds, peak RSS MB of the whole process tree)."""
     import psutil
@@ -111,6 +132,7 @@ def main(argv=None) -> int:
     ap.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--data-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "bench"))
+    ap.add_argument("--no-micro", action="store_true", help="skip the DNA-Net and matcher micro-benchmarks")
     a = ap.parse_args(argv)
     flight = REPO / "sample_data" if a.preset == "sample" else ensure_flight(a.preset, Path(a.data_dir))
     floor = io_floor(flight)
@@ -137,10 +159,11 @@ def main(argv=None) -> int:
     print(f"cold {cold_s:.1f} s, warm {warm_s:.1f} s ({hits}/{len(warm['stages'])} stages hit), "
           f"peak RSS {max(rss_cold, rss_warm):.0f} MB")
     shutil.rmtree(work, ignore_errors=True)
+    micro = {} if a.no_micro else micro_benchmarks()
     print(json.dumps({"cold_s": round(cold_s, 2), "warm_s": round(warm_s, 2), "io_floor_s": round(io_s, 2),
                       "ratio_cold_to_floor": round(cold_s / io_s, 2) if io_s > 0 else None,
                       "peak_rss_mb": round(max(rss_cold, rss_warm), 1), "stages": stages, "stage_start_s": starts,
-                      "preset": a.preset, "executor": a.executor, "workers": a.workers,
+                      "preset": a.preset, "executor": a.executor, "workers": a.workers, **micro,
                       "cpu_count": os.cpu_count()}))
     return 0
 

@@ -119,16 +119,20 @@ class ProcessExecutor(Executor):
     name = "process"
 
     def __init__(self, workers: int | None = None):
+        import threading
+
         self.workers = max(1, workers or os.cpu_count() or 1)
         self._pool = None
+        self._lock = threading.Lock()  # run-batch: several flights' threads share one pool
 
     def _get_pool(self):
-        if self._pool is None:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
+        with self._lock:
+            if self._pool is None:
+                import multiprocessing as mp
+                from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"))
-        return self._pool
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"))
+            return self._pool
 
     def map(self, fn, tasks):
         if not tasks:

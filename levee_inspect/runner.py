@@ -208,13 +208,15 @@ class Runner:
         }
 
     # --- running -------------------------------------------------------------------------
-    def run(self) -> dict:
+    def run(self, executor=None) -> dict:
+        """Run the stages; executor: a shared executor for the frame tasks (run-batch hands one
+        to every flight; it stays open), else one is made here for this run and closed."""
         t_start = time.time()
+        own_executor = executor is None
         run_id = time.strftime("%Y%m%dT%H%M%S", time.gmtime(t_start)) + "-" + uuid.uuid4().hex[:6]
         order = self.pipeline.until(self.settings.until) if self.settings.until else list(self.pipeline.order)
         self.cache.sweep_tmp()  # debris of runs that were killed
         self._t0 = time.perf_counter()
-        executor = None
         background: dict[str, _Background] = {}
         try:
             for k, sid in enumerate(order):
@@ -237,7 +239,7 @@ class Runner:
         finally:
             for b in background.values():  # an error elsewhere: let running stages finish publishing
                 b.join(raise_error=False)
-            if executor is not None:
+            if executor is not None and own_executor:
                 executor.close()
             self.cache.save_memo()
         record = self._record(run_id, t_start, order)
@@ -573,17 +575,21 @@ def format_summary(record: dict) -> str:
     return "\n".join(lines)
 
 
-def run_flight_task(task: dict) -> dict:
-    """One flight of a batch, run in whatever process it lands in (serial inside the flight:
-    the batch parallelises over flights). Returns a small summary."""
+def run_flight_task(task: dict, executor=None) -> dict:
+    """One flight of a batch. Without executor: serially in whatever process it lands in. With
+    a shared executor (run-batch --executor process|dask): this flight's frame tasks go to it
+    beside the other flights' (load balanced per frame, not per flight), its flight-level
+    stages run here. Returns a small summary."""
     from levee_inspect.config import resolve_config
     from levee_inspect.pipeline import load_pipeline
 
     pipe = load_pipeline(task["pipeline"])
     cfg = resolve_config(pipe.config_classes(), task["configs"], task["sets"], pipeline_name=pipe.name)
-    st = RunSettings(cache_dir=Path(task["cache_dir"]), out_dir=Path(task["out_dir"]), executor="serial",
-                     workers=1, device=task.get("device", "cpu"), progress=False)
+    st = RunSettings(cache_dir=Path(task["cache_dir"]), out_dir=Path(task["out_dir"]),
+                     executor="serial" if executor is None else executor.name,
+                     workers=1 if executor is None else task.get("workers", 1), device=task.get("device", "cpu"),
+                     progress=False, overlap=executor is not None)
     t0 = time.perf_counter()
-    rec = Runner(pipe, cfg, task["flight"], st).run()
+    rec = Runner(pipe, cfg, task["flight"], st).run(executor=executor)
     return {"flight": task["flight"], "out_dir": task["out_dir"], "seconds": time.perf_counter() - t0,
             "run_id": rec["run_id"], "skipped": len(rec.get("skipped", [])), "funnel": rec.get("funnel")}

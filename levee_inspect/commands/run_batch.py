@@ -1,7 +1,10 @@
-"""`levee-inspect run-batch FLIGHT_DIR... -c CONFIG [--executor serial|process|dask]`: flights
-are independent, so a batch is parallelised over flights (each flight runs serially inside
-its worker); with --executor dask a LocalCluster is started, or --scheduler ADDR joins an
-existing cluster (its workers must see the same paths: flights, configs, cache)."""
+"""`levee-inspect run-batch FLIGHT_DIR... -c CONFIG [--executor serial|process|dask]`: several
+flights. serial: one after the other, in this process. process / dask: one pool (or cluster)
+for the batch; each flight runs in a thread here (its flight-level stages too) and sends its
+frame tasks to the shared workers, so the load is balanced frame by frame across flights, not
+flight by flight (3 flights on 2 workers would otherwise leave one idle for a third of the
+time). With --executor dask a LocalCluster is started, or --scheduler ADDR joins an existing
+cluster (its workers must see the same paths: flights, configs, cache)."""
 
 from __future__ import annotations
 
@@ -47,12 +50,24 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
     tasks = [{"pipeline": str(Path(pipe_path).resolve()), "configs": [str(Path(c).resolve()) for c in configs],
               "sets": list(sets), "flight": str(Path(f).resolve()), "cache_dir": cache,
               "out_dir": str((Path(out_root) / n).resolve())} for f, n in zip(flights, names, strict=True)]
-    ex = make_executor(executor, workers or min(len(tasks), os.cpu_count() or 1), scheduler)
+    n_workers = workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
-    try:
-        results = sorted(ex.map(run_flight_task, tasks), key=lambda r: r["flight"])
-    finally:
-        ex.close()
+    if executor == "serial":
+        results = [run_flight_task(t) for t in tasks]
+    else:
+        # one pool / cluster for the whole batch; every flight runs in a thread here and sends
+        # its frame tasks to it, so the workers stay busy until the last frame of the last flight
+        from concurrent.futures import ThreadPoolExecutor
+
+        ex = make_executor(executor, n_workers, scheduler)
+        try:
+            for t in tasks:
+                t["workers"] = n_workers
+            with ThreadPoolExecutor(max_workers=len(tasks)) as flights_pool:
+                results = list(flights_pool.map(lambda t: run_flight_task(t, ex), tasks))
+        finally:
+            ex.close()
+    results = sorted(results, key=lambda r: r["flight"])
     wall = time.perf_counter() - t0
     for r in results:
         click.echo(f"{Path(r['flight']).name}: {r['seconds']:.1f} s, funnel {r['funnel']}, {r['skipped']} skipped -> {r['out_dir']}")

@@ -156,11 +156,11 @@ def test_run_batch_serial_and_dask_give_identical_outputs(numbers_setup, tmp_pat
     f2.mkdir()
     (f2 / "numbers.txt").write_text("g0 5\ng1 6\n")
     outs = {}
-    for ex in ("serial", "dask"):
+    for ex in ("serial", "process", "dask"):
         code, out, err = invoke(["run-batch", str(flight), str(f2), "--pipeline", str(pipe), "-c", str(cfg),
                                  "--executor", ex, "--workers", "2", "--out", str(tmp_path / ex),
                                  "--cache-dir", str(tmp_path / f"cache_{ex}"), "--json"])
         assert code == 0, err
         assert json.loads(out.splitlines()[-1])["executor"] == ex
         outs[ex] = {p.name: (tmp_path / ex / p.name / "report.txt").read_text() for p in (flight, f2)}
-    assert outs["serial"] == outs["dask"] == {"flight": "hello: 14.0\n", "flight2": "hello: 61.0\n"}
+    assert outs["serial"] == outs["process"] == outs["dask"] == {"flight": "hello: 14.0\n", "flight2": "hello: 61.0\n"}

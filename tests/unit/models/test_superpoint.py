@@ -113,3 +113,18 @@ def test_shipped_weights_load_if_present():
     net = load_superpoint(p)
     res = net.detect(torch.rand(1, 1, 96, 128))[0]
     assert res["descriptors"].shape[1] == net.config.desc_dim
+
+
+def test_nms_by_dilation_equals_max_pool_with_ties_and_borders():
+    import torch.nn.functional as F
+
+    torch.manual_seed(0)
+    heat = torch.rand(2, 37, 53)
+    heat[0, 10:13, 20:23] = 2.0  # a plateau: every tied maximum survives in both
+    heat[1, 0, 0] = 3.0  # a corner maximum (padding must not win)
+    fast = simple_nms(heat, radius=4)  # CPU float32 without grad: the cv2.dilate path
+    mx = F.max_pool2d(heat[:, None], kernel_size=9, stride=1, padding=4)[:, 0]
+    ref = torch.where(heat == mx, heat, torch.zeros_like(heat))
+    assert torch.equal(fast, ref)
+    g = heat.clone().requires_grad_(True)  # the training path keeps max_pool2d
+    assert torch.equal(simple_nms(g, radius=4).detach(), ref)
