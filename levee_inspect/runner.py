@@ -236,6 +236,9 @@ class Runner:
                     self._run_flight_stage(sid)
             for b in background.values():
                 b.join()
+        except KeyboardInterrupt:
+            background.clear()  # Ctrl-C: do not wait for a background stage (its thread is a daemon)
+            raise
         finally:
             for b in background.values():  # an error elsewhere: let running stages finish publishing
                 b.join(raise_error=False)

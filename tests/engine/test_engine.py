@@ -234,3 +234,18 @@ def test_error_in_an_overlapped_stage_reaches_the_caller(flight, tmp_path):
     # square ran beside it and was published: a rerun after the fix reuses it
     r = _dag_runner(flight, tmp_path, executor="process", workers=2, overlap=True).run()
     assert r["stages"]["square"]["cache"] == "hit" and r["stages"]["slow"]["cache"] == "miss"
+
+
+def test_ctrl_c_does_not_wait_for_an_overlapped_stage(flight, tmp_path, monkeypatch):
+    import time
+
+    run = _dag_runner(flight, tmp_path, sets=["slow.seconds=5"], executor="process", workers=2, overlap=True)
+
+    def interrupted(*_a, **_k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run, "_run_frame_stage", interrupted)
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        run.run()
+    assert time.perf_counter() - t0 < 4.0  # slow (5 s) is still running in its daemon thread
