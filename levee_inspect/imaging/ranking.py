@@ -29,6 +29,12 @@ def ring_mask(region_full: np.ndarray, inner_px: int, width_px: int) -> np.ndarr
     return outer & ~inner
 
 
+def _in_window(region: RegionMask, y0: int, x0: int, shape: tuple[int, int]) -> np.ndarray:
+    out = np.zeros(shape, dtype=bool)
+    out[region.y - y0:region.y - y0 + region.h, region.x - x0:region.x - x0 + region.w] = region.mask
+    return out
+
+
 def measure_region(
     region: RegionMask,
     raw_region: RegionMask | None,
@@ -48,10 +54,19 @@ def measure_region(
     void: (H, W) bool, True where the LiDAR had no return though it should have (true void).
     temp_c: (H, W) float32 deg C.
     """
-    shape = temp_c.shape
     raw_region = raw_region or region
-    dm = region.full(shape)
-    rm = raw_region.full(shape)
+    # work in a window around the region that holds its ring, not on the whole frame (the same
+    # pixels in the same order: identical results, a few times faster per region)
+    h, w = temp_c.shape
+    pad = ring_inner_px + ring_width_px + 1
+    x0 = max(0, min(region.x, raw_region.x) - pad)
+    y0 = max(0, min(region.y, raw_region.y) - pad)
+    x1 = min(w, max(region.x + region.w, raw_region.x + raw_region.w) + pad)
+    y1 = min(h, max(region.y + region.h, raw_region.y + raw_region.h) + pad)
+    win = (slice(y0, y1), slice(x0, x1))
+    intensity8, void, temp_c = intensity8[win], void[win], temp_c[win]
+    dm = _in_window(region, y0, x0, temp_c.shape)
+    rm = _in_window(raw_region, y0, x0, temp_c.shape)
     sample = intensity8[dm]
     covered = np.isfinite(sample)
     vals = np.where(covered, sample, 0.0)
@@ -85,7 +100,7 @@ def measure_region(
         "min_temp_c": float(np.nanmin(t_in)) if t_in.size else float("nan"),
         "area_px": int(rm.sum()),
         "area_m2": float(rm.sum()) * gsd_m * gsd_m,
-        "centroid_px": [float(xs.mean()), float(ys.mean())] if xs.size else [float("nan")] * 2,
+        "centroid_px": [float((xs + x0).mean()), float((ys + y0).mean())] if xs.size else [float("nan")] * 2,
         "bbox_px": [raw_region.x, raw_region.y, raw_region.w, raw_region.h],
         "dilated": bool(region.dilated),
     }

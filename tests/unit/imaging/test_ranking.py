@@ -76,3 +76,47 @@ def test_flight_reference_temperature_beats_a_hot_ring():
     assert score(seep, "evidence") > 0.3 > score(well, "evidence") == 0.0
     # without a flight reference the ring contrast is used
     assert score(dict(well, flight_delta_t_c=float("nan")), "evidence") > 0
+
+
+def _full_frame_reference(rm_full, dm_full, inten, void, temp, inner, width):
+    """The evidence computed on whole frames, the straightforward way."""
+    import cv2
+
+    sample, vv = inten[dm_full], void[dm_full]
+    cov = np.isfinite(sample) | vv
+    vals = np.where(vv, 0.0, np.nan_to_num(sample))[cov]
+    k1 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * inner + 1,) * 2)
+    k2 = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * (inner + width) + 1,) * 2)
+    m = rm_full.astype(np.uint8)
+    ring = (cv2.dilate(m, k2) > 0) & ~(cv2.dilate(m, k1) > 0)
+    t_ring = temp[ring]
+    ys, xs = np.nonzero(rm_full)
+    return {"avg_intensity": vals.mean(), "ring_temp_c": np.median(t_ring[np.isfinite(t_ring)]),
+            "mean_temp_c": np.nanmean(temp[rm_full]), "centroid_px": [xs.mean(), ys.mean()],
+            "area_px": int(rm_full.sum())}
+
+
+def test_windowed_measurement_equals_the_whole_frame_one_at_borders_and_inside():
+    from levee_inspect.imaging.dilation import RegionMask
+
+    rng = np.random.default_rng(5)
+    h, w = 64, 80
+    inten = rng.uniform(0, 255, (h, w)).astype(np.float32)
+    inten[:5, 40:60] = np.nan
+    void = rng.random((h, w)) < 0.05
+    temp = rng.normal(15, 2, (h, w)).astype(np.float32)
+    for x, y in [(0, 0), (70, 55), (30, 20), (0, 40)]:  # corners, edge, interior
+        mask = rng.random((9, 10)) < 0.7
+        mask[4, 5] = True
+        rw, rh = min(10, w - x), min(9, h - y)
+        raw = RegionMask(1, x, y, rw, rh, mask[:rh, :rw])
+        import cv2
+
+        full = cv2.dilate(raw.full((h, w)).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0  # 2 px more
+        ys, xs = np.nonzero(full)
+        gx, gy, gx1, gy1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+        dil = RegionMask(1, int(gx), int(gy), int(gx1 - gx), int(gy1 - gy), full[gy:gy1, gx:gx1], dilated=True)
+        ev = measure_region(dil, raw, inten, void, temp, 0.05, ring_inner_px=3, ring_width_px=6)
+        ref = _full_frame_reference(raw.full((h, w)), dil.full((h, w)), inten, void, temp, 3, 6)
+        for k, v in ref.items():
+            assert ev[k] == v if not isinstance(v, list) else ev[k] == [float(a) for a in v], (x, y, k)
