@@ -36,8 +36,6 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
     from levee_inspect.config import resolve_config
     from levee_inspect.executors import make_executor
     from levee_inspect.pipeline import load_pipeline, resolve_pipeline_path
-    from levee_inspect.runner import run_flight_task
-
     pipe_path = resolve_pipeline_path(pipeline)
     pipe = load_pipeline(pipe_path)
     resolve_config(pipe.config_classes(), list(configs), list(sets), pipeline_name=pipe.name)  # fail early
@@ -53,7 +51,7 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
     n_workers = workers or (os.cpu_count() or 1)
     t0 = time.perf_counter()
     if executor == "serial":
-        results = [run_flight_task(t) for t in tasks]
+        results = [_one_flight(t, None) for t in tasks]
     else:
         # one pool / cluster for the whole batch; every flight runs in a thread here and sends
         # its frame tasks to it, so the workers stay busy until the last frame of the last flight
@@ -64,14 +62,43 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
             for t in tasks:
                 t["workers"] = n_workers
             with ThreadPoolExecutor(max_workers=len(tasks)) as flights_pool:
-                results = list(flights_pool.map(lambda t: run_flight_task(t, ex), tasks))
+                results = list(flights_pool.map(lambda t: _one_flight(t, ex), tasks))
         finally:
             ex.close()
     results = sorted(results, key=lambda r: r["flight"])
     wall = time.perf_counter() - t0
+    failed = [r for r in results if "error" in r]
     for r in results:
-        click.echo(f"{Path(r['flight']).name}: {r['seconds']:.1f} s, funnel {r['funnel']}, {r['skipped']} skipped -> {r['out_dir']}")
-    click.echo(f"batch of {len(results)} flights in {wall:.1f} s ({executor}, workers={workers or 'auto'})")
+        if "error" in r:
+            click.echo(f"{Path(r['flight']).name}: FAILED: {r['error']}")
+        else:
+            click.echo(f"{Path(r['flight']).name}: {r['seconds']:.1f} s, funnel {r['funnel']}, {r['skipped']} skipped "
+                       f"-> {r['out_dir']}")
+    click.echo(f"batch of {len(results)} flights in {wall:.1f} s ({executor}, workers={workers or 'auto'})"
+               + (f"; {len(failed)} failed" if failed else ""))
     if as_json:
         click.echo(json.dumps({"wall_s": wall, "executor": executor, "workers": workers,
-                               "flights": [{k: r[k] for k in ("flight", "seconds", "out_dir")} for r in results]}))
+                               "flights": [{k: r[k] for k in ("flight", "seconds", "out_dir", "error") if k in r}
+                                           for r in results]}))
+    if failed:
+        from levee_inspect.errors import InputError
+
+        raise InputError(f"{len(failed)} of {len(results)} flights failed: "
+                         + "; ".join(f"{Path(r['flight']).name}: {r['error']}" for r in failed)[:600],
+                         hint="the other flights' outputs are complete; fix these and rerun the batch "
+                              "(finished stages are cache hits)")
+
+
+def _one_flight(task: dict, executor) -> dict:
+    """run_flight_task, with a fatal problem of this flight (a bad input, or an unexpected error)
+    reported as its result, in one line, instead of stopping the other flights of the batch."""
+    from levee_inspect.errors import LeveeError
+    from levee_inspect.runner import run_flight_task
+
+    try:
+        return run_flight_task(task, executor)
+    except LeveeError as exc:
+        err = exc.one_line()
+    except Exception as exc:  # noqa: BLE001 - one flight's failure must not lose the others
+        err = f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+    return {"flight": task["flight"], "out_dir": task["out_dir"], "seconds": 0.0, "error": err}

@@ -164,3 +164,17 @@ def test_run_batch_serial_and_dask_give_identical_outputs(numbers_setup, tmp_pat
         assert json.loads(out.splitlines()[-1])["executor"] == ex
         outs[ex] = {p.name: (tmp_path / ex / p.name / "report.txt").read_text() for p in (flight, f2)}
     assert outs["serial"] == outs["process"] == outs["dask"] == {"flight": "hello: 14.0\n", "flight2": "hello: 61.0\n"}
+
+
+def test_run_batch_one_failing_flight_does_not_stop_the_others(numbers_setup, tmp_path):
+    flight, pipe, cfg = numbers_setup
+    broken = tmp_path / "broken"
+    broken.mkdir()  # no numbers.txt: the source stage fails on this flight only
+    for ex in ("serial", "process"):
+        code, out, err = invoke(["run-batch", str(flight), str(broken), "--pipeline", str(pipe), "-c", str(cfg),
+                                 "--executor", ex, "--workers", "2", "--out", str(tmp_path / ex),
+                                 "--cache-dir", str(tmp_path / f"cache_{ex}")])
+        assert code == 1, (out, err)
+        assert (tmp_path / ex / "flight" / "report.txt").read_text() == "hello: 14.0\n"
+        assert "broken: FAILED" in out and "numbers.txt" in out
+        assert "1 of 2 flights failed" in err and "Traceback" not in err
