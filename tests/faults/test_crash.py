@@ -169,6 +169,20 @@ def test_sigkill_then_resume_gives_identical_artefacts_until_align(tmp_path, fli
     assert events[-1]["resumed"], events
 
 
+def _noseg_process(flight, out, cache, *extra, until=None):
+    return noseg_args(flight, out, cache, "--executor", "process", "--workers", "2", *extra, until=until)
+
+
+def test_sigkill_with_overlapped_stages_then_resume_gives_identical_artefacts(tmp_path, flight):
+    """Process workers, with the extrinsics stage in a background thread beside enhance (this
+    pipeline's order: ingest, lidar, extrinsics, enhance, align): a kill can land while both
+    publish; the resumed run gives the serial run's entries."""
+    base = _baseline(tmp_path, flight, noseg_args)
+    events = _kill_resume(tmp_path, flight, _noseg_process, base, n_kills=2, seed=13, chain=True)
+    assert all(e["killed"] for e in events), events
+    assert read_run(tmp_path / "outchain")["runtime"]["executor"] == "process"
+
+
 @pytest.mark.slow
 def test_sigkill_ten_points_until_align(tmp_path, flight):
     base = _baseline(tmp_path, flight, noseg_args)
