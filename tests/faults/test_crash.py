@@ -174,8 +174,8 @@ def _noseg_process(flight, out, cache, *extra, until=None):
 
 
 def test_sigkill_with_overlapped_stages_then_resume_gives_identical_artefacts(tmp_path, flight):
-    """Process workers, with the extrinsics stage in a background thread beside enhance (this
-    pipeline's order: ingest, lidar, extrinsics, enhance, align): a kill can land while both
+    """Process workers, with the lidar stage in a background thread beside enhance (this
+    pipeline runs ingest, lidar, enhance, extrinsics, align): a kill can land while both
     publish; the resumed run gives the serial run's entries."""
     base = _baseline(tmp_path, flight, noseg_args)
     events = _kill_resume(tmp_path, flight, _noseg_process, base, n_kills=2, seed=13, chain=True)
