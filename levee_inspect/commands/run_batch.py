@@ -61,7 +61,9 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
         try:
             for t in tasks:
                 t["workers"] = n_workers
-            with ThreadPoolExecutor(max_workers=len(tasks)) as flights_pool:
+            # at most max(2, workers) flights at a time: their frame tasks keep the workers
+            # busy, and a long batch does not hold every flight's LiDAR grids in memory at once
+            with ThreadPoolExecutor(max_workers=min(len(tasks), max(2, n_workers))) as flights_pool:
                 results = list(flights_pool.map(lambda t: _one_flight(t, ex), tasks))
         finally:
             ex.close()

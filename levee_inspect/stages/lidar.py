@@ -136,13 +136,18 @@ class Lidar(FlightStage):
                                    target_crs=crs, skipped=skipped, one_pass=one_pass)
         cell_m, density0 = self.config.cell_m, None
         if cell_m is None:
-            first = next(chunks, None)
-            density0 = estimate_density([first] if first is not None else [])
+            # peek at the first chunk with points (an empty file may come first); it is handed
+            # on to the rasteriser, not decoded again
+            held, ch = [], None
+            for ch in chunks:
+                held.append(ch)
+                if len(ch):
+                    break
+            density0 = estimate_density(held)
             cell_m = float(np.clip(np.sqrt(self.config.returns_per_cell / max(density0, 1e-6)),
                                    self.config.min_cell_m, self.config.max_cell_m))
-            if first is not None:
-                chunks = _prepend([first], chunks)
-                del first
+            chunks = _prepend(held, chunks)
+            del ch
         lr = rasterize_lidar(chunks, bounds, cell_m, crs=crs,
                              ground_classes=tuple(self.config.ground_classes),
                              water_classes=tuple(self.config.water_classes),
@@ -150,8 +155,10 @@ class Lidar(FlightStage):
         return lr, cell_m, density0, skipped
 
 
-def _prepend(holder: list, rest):
-    yield holder.pop()  # the list gives up its reference: one chunk alive at a time
+def _prepend(held: list, rest):
+    held.reverse()
+    while held:
+        yield held.pop()  # the list gives up its reference: one chunk alive at a time
     yield from rest
 
 

@@ -88,3 +88,19 @@ def test_corrupt_tail_fails_loudly_and_corrupt_head_is_skipped(tmp_path):
     except Exception as exc:  # noqa: BLE001
         pytest.fail(f"the two-pass read of a truncated file must record a skip, got {exc!r}")
     assert len(skipped) == 1 and "tail.laz" in skipped[0]["file"]
+
+
+def test_stage_peeks_past_an_empty_first_chunk_for_the_density():
+    from levee_inspect.io.lidar import LidarChunk
+    from levee_inspect.stages.lidar import _prepend, estimate_density
+
+    def chunk(n):
+        z = np.zeros(n)
+        return LidarChunk(x=np.linspace(0, 9.99, n), y=np.zeros(n) + 0.5, z=z, intensity_raw=z.astype(np.uint16),
+                          intensity_norm=z.astype(np.float32), classification=z.astype(np.uint8), gps_time=z,
+                          return_number=z.astype(np.uint8), number_of_returns=z.astype(np.uint8), file="f")
+
+    held = [chunk(0), chunk(100)]
+    assert estimate_density(held) == 10.0  # 100 points over ten 1 m cells
+    out = list(_prepend(held, iter([chunk(7)])))
+    assert [len(c) for c in out] == [0, 100, 7] and held == []
