@@ -120,7 +120,12 @@ def _kill_resume(tmp_path: Path, flight: Path, make_args, base: dict, n_kills: i
         target = min(n_base, int((i + rng.random()) / n_kills * (n_base + 1)))
         if chain:  # every run of the chain must die before it completes
             target = 1 + int((i + rng.random()) / n_kills * max(1, n_base - 2))
-        delay = rng.uniform(0.0, 0.4)
+        # within 0.1 s of the target entry: a frame of the tiny flight takes ~0.05-0.2 s, so
+        # the kill lands inside the next frame computations or publishes, not after the run
+        delay = rng.uniform(0.0, 0.1)
+        if target >= n_base:
+            # after the last entry only delivery and run.json are left: kill right away
+            delay = min(delay, 0.01)
         killed = _kill_at(make_args(flight, out, cache), cache, target, delay)
         cache_state(cache) if (cache / "objects").exists() else None  # valid even right after a kill
         events.append({"after_entries": target, "delay_s": round(delay, 2), "killed": killed})
