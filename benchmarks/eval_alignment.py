@@ -73,7 +73,7 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None) -> d
     dj = json.loads((truth / "dsm.json").read_text())
     dsm = Raster(np.load(truth / "dsm.npy"), dj["x0_m"] - dj["res_m"] / 2, dj["y0_m"] + dj["res_m"] / 2, dj["res_m"])
     mount = Mounting(tuple(info["thermal_mount"]["lever_arm_m"]), tuple(text["thermal_boresight_true_deg"]))
-    from levee_inspect.geometry.alignment import ground_points
+    from levee_inspect.geometry.georef import ground_points
 
     w, h = cam_t.width, cam_t.height
     pts = np.array([[cam_t.cx, cam_t.cy], [0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], dtype=float)

@@ -92,13 +92,13 @@ class Cache:
         d = self.entry_dir(stage, key)
         m = d / MANIFEST
         if not m.is_file():
-            # a published entry appears whole (one rename of a dir holding its manifest): if the
-            # dir exists now, look again before calling it debris, or a publish that landed
-            # between the two checks would be thrown away
-            if d.exists() and not m.is_file():
-                self._discard(d)
+            if not d.exists():
                 return None
+            # a published entry appears whole (one rename of a dir holding its manifest): the dir
+            # exists, so look again before calling it debris, or a publish that landed between
+            # the two checks would be thrown away
             if not m.is_file():
+                self._discard(d)
                 return None
         try:
             with open(m, encoding="utf-8") as fh:

@@ -95,14 +95,9 @@ def main(argv: list[str] | None = None) -> None:
     except Exception as exc:  # noqa: BLE001 - last resort: one line unless --debug
         if debug:
             raise
-        where = ""
-        tb = exc.__traceback__
-        while tb is not None and tb.tb_next is not None:
-            tb = tb.tb_next
-        if tb is not None:
-            where = f" (at {tb.tb_frame.f_code.co_filename.rsplit('/', 1)[-1]}:{tb.tb_lineno})"
-        text = " ".join(str(exc).split())[:300]  # one line, whatever the exception's text holds
-        click.echo(f"error: {type(exc).__name__}: {text}{where}; rerun with --debug for the traceback", err=True)
+        from levee_inspect.errors import describe_unexpected
+
+        click.echo(f"error: {describe_unexpected(exc)}; rerun with --debug for the traceback", err=True)
         sys.exit(1)
 
 

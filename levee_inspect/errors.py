@@ -42,3 +42,16 @@ class FrameSkip(LeveeError):
     """A recoverable problem with one frame or file: skip it and record why."""
 
     exit_code = 1
+
+
+def describe_unexpected(exc: BaseException) -> str:
+    """One line for an exception that is not a LeveeError (a bug or an input nobody foresaw):
+    its type, its text on one line, and where it was raised (file:line)."""
+    where = ""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    if tb is not None:
+        where = f" (at {tb.tb_frame.f_code.co_filename.rsplit('/', 1)[-1]}:{tb.tb_lineno})"
+    text = " ".join(str(exc).split())[:300]  # one line, whatever the exception's text holds
+    return f"{type(exc).__name__}: {text}{where}"

@@ -45,10 +45,11 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
 
         raise ConfigError("two flights share a folder name; their outputs would collide under --out")
     cache = str(Path(cache_dir).resolve()) if cache_dir else str(default_cache_dir())
+    n_workers = workers or (os.cpu_count() or 1)
     tasks = [{"pipeline": str(Path(pipe_path).resolve()), "configs": [str(Path(c).resolve()) for c in configs],
               "sets": list(sets), "flight": str(Path(f).resolve()), "cache_dir": cache,
-              "out_dir": str((Path(out_root) / n).resolve())} for f, n in zip(flights, names, strict=True)]
-    n_workers = workers or (os.cpu_count() or 1)
+              "out_dir": str((Path(out_root) / n).resolve()), "workers": n_workers}
+             for f, n in zip(flights, names, strict=True)]
     t0 = time.perf_counter()
     if executor == "serial":
         results = [_one_flight(t, None) for t in tasks]
@@ -59,8 +60,6 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
 
         ex = make_executor(executor, n_workers, scheduler)
         try:
-            for t in tasks:
-                t["workers"] = n_workers
             # at most max(2, workers) flights at a time: their frame tasks keep the workers
             # busy, and a long batch does not hold every flight's LiDAR grids in memory at once
             with ThreadPoolExecutor(max_workers=min(len(tasks), max(2, n_workers))) as flights_pool:
@@ -94,7 +93,7 @@ def command(flights, configs, pipeline, sets, out_root, executor, workers, sched
 def _one_flight(task: dict, executor) -> dict:
     """run_flight_task, with a fatal problem of this flight (a bad input, or an unexpected error)
     reported as its result, in one line, instead of stopping the other flights of the batch."""
-    from levee_inspect.errors import LeveeError
+    from levee_inspect.errors import LeveeError, describe_unexpected
     from levee_inspect.runner import run_flight_task
 
     try:
@@ -102,5 +101,5 @@ def _one_flight(task: dict, executor) -> dict:
     except LeveeError as exc:
         err = exc.one_line()
     except Exception as exc:  # noqa: BLE001 - one flight's failure must not lose the others
-        err = f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+        err = describe_unexpected(exc)
     return {"flight": task["flight"], "out_dir": task["out_dir"], "seconds": 0.0, "error": err}

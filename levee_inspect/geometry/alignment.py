@@ -83,17 +83,11 @@ def apply_h(H, pts) -> np.ndarray:
     return q[:, :2] / q[:, 2:3]
 
 
-def ground_points(cam, pose, uv, dsm) -> np.ndarray:
-    """(N, 3) world points where the rays of pixels uv meet the DSM (georef.ground_points:
-    fixed point, exact march where it does not converge, e.g. at tree and building edges)."""
-    from levee_inspect.geometry import georef
-
-    return georef.ground_points(cam, pose, uv, dsm)
-
-
 def sample_raster_through_pixels(cam, pose, uv, rasters: dict, dsm) -> tuple[dict, np.ndarray]:
     """Sample each raster (nearest cell) where the pixels' rays meet the DSM.
     Returns ({name: (N,) float64, NaN where no hit}, (N, 3) world points)."""
+    from levee_inspect.geometry.georef import ground_points
+
     pts = ground_points(cam, pose, uv, dsm)
     good = np.isfinite(pts).all(axis=1)
     out = {}

@@ -32,10 +32,12 @@ the grid itself costs about 28 bytes per cell.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+_UNSET = object()
 
 
 @dataclass
@@ -45,6 +47,8 @@ class Raster:
     y0: float
     cell_m: float
     crs: object = None
+    # finite_stats() memo: (min, max, median), None (no finite cell) or _UNSET (not computed)
+    _stats: object = field(default=_UNSET, init=False, repr=False, compare=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -116,22 +120,22 @@ class Raster:
         """(min, max, median) of the finite cells, None if there are none. Computed once per
         Raster (ray casting asks for the DSM's height range on every call); the median is
         taken over every 7th cell each way. Do not modify `values` in place afterwards."""
-        if "_stats" not in self.__dict__:
+        if self._stats is _UNSET:
             v = np.asarray(self.values)
             fin = v[np.isfinite(v)]
             if fin.size == 0:
-                self.__dict__["_stats"] = None
+                self._stats = None
             else:
                 sub = np.asarray(v[::7, ::7])
                 sub = sub[np.isfinite(sub)]
                 med = float(np.median(sub)) if sub.size else float(np.median(fin))
-                self.__dict__["_stats"] = (float(fin.min()), float(fin.max()), med)
-        return self.__dict__["_stats"]
+                self._stats = (float(fin.min()), float(fin.max()), med)
+        return self._stats
 
     def remember_stats(self, stats) -> None:
         """Give finite_stats() a known (min, max, median) (e.g. stored with a memory-mapped
         raster) so it is not recomputed over the whole grid; None = no finite cell."""
-        self.__dict__["_stats"] = None if stats is None else tuple(float(v) for v in stats)
+        self._stats = None if stats is None else tuple(float(v) for v in stats)
 
     def save_npz(self, path: str | Path) -> None:
         crs_wkt = "" if self.crs is None else self.crs.to_wkt()

@@ -219,8 +219,8 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         pts_r = np.concatenate([s[1] for s in sets])
         g_ratio = _g_ratio(info)  # residuals in thermal px: RGB px x RGB GSD / thermal GSD
         if len(sets) >= 2:
-            # consensus: each pair's own fit against the median of all pairs' corner positions;
-            # a pair farther than consensus_px (thermal px) from it is dropped, then refit
+            # consensus: each pair's own fit, compared corner by corner with every other pair's;
+            # pairs farther than consensus_px (thermal px) from the chosen group are dropped, then refit
             w_t, h_t = int(info["thermal_cam"]["width"]), int(info["thermal_cam"]["height"])
             corners = np.array([[0, 0], [w_t - 1, 0], [w_t - 1, h_t - 1], [0, h_t - 1]], dtype=np.float64)
             own = [apply_h(pooled_least_squares([st], model=cfg.model), corners) for st in sets]

@@ -44,12 +44,12 @@ class Align(FrameStage):
     def run_frame(self, frame_id: str, inputs, out_dir: Path) -> dict:
         from levee_inspect.geometry.alignment import (
             frame_homography,
-            ground_points,
             sample_raster_through_pixels,
             scale_h,
             time_offset_shift_px,
         )
         from levee_inspect.geometry.camera import CameraModel
+        from levee_inspect.geometry.georef import ground_points
         from levee_inspect.geometry.pose import CameraPose
         from levee_inspect.imaging.calibration import rgb_for_matching
         from levee_inspect.stages.extrinsics import load_extrinsics, np_h
@@ -105,7 +105,8 @@ class Align(FrameStage):
                 out[f"{name}_intensity8_cells"] = cells(view["intensity"] * 255.0)
                 out[f"{name}_void_cells"] = cells(view["void"]) > 0.5
         np.savez(out_dir / "lidar.npz", **out)
-        inten8, void = load_lidar_view(out_dir)
+        inten8 = _upsample(out["intensity8_cells"], k, shp)
+        void = _upsample(out["void_cells"], k, shp) > 0.5
         meta = {"gsd_m": gsd, "agl_m": agl, "shift_px": [float(shift[0]), float(shift[1])],
                 "H_i": H_i.tolist(), "rgb_reduce": red, "void_fraction": float(void.mean()),
                 "lidar_coverage": float(np.isfinite(inten8).mean())}
@@ -123,9 +124,11 @@ def load_lidar_view(align_dir: Path, view: str | None = None) -> tuple[np.ndarra
         h, w = (int(x) for x in d["shape"])
         pre = "" if view is None or f"{view}_intensity8_cells" not in d.files else f"{view}_"
         inten, void = d[f"{pre}intensity8_cells"], d[f"{pre}void_cells"]
+    return _upsample(inten, k, (h, w)), _upsample(void, k, (h, w)) > 0.5
 
-    def up(a):
-        rows, cols = a.shape
-        return cv2.resize(a.astype(np.float32), (cols * k, rows * k), interpolation=cv2.INTER_NEAREST)[:h, :w]
 
-    return up(inten), up(void) > 0.5
+def _upsample(cells: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
+    """(rows, cols) cells -> (H, W) float32, each cell repeated over its k x k block, cropped."""
+    rows, cols = cells.shape
+    return cv2.resize(cells.astype(np.float32), (cols * k, rows * k), interpolation=cv2.INTER_NEAREST)[
+        : shape[0], : shape[1]]

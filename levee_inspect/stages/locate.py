@@ -32,10 +32,10 @@ class Locate(FlightStage):
                     "levee_inspect.geometry.georef")
 
     def run(self, inputs, out_dir: Path, ctx):
-        from levee_inspect.geometry.alignment import apply_h, ground_points
+        from levee_inspect.geometry.alignment import apply_h
         from levee_inspect.geometry.areas import aggregate, merge_detections
         from levee_inspect.geometry.camera import CameraModel
-        from levee_inspect.geometry.georef import to_wgs84
+        from levee_inspect.geometry.georef import ground_points, to_wgs84
         from levee_inspect.geometry.pose import CameraPose
         from levee_inspect.imaging.dilation import unpack
         from levee_inspect.stages.lidar import load_rasters

@@ -36,18 +36,10 @@ def test_dataset_layout_and_determinism(tmp_path):
             assert hashlib.sha256(pa.read_bytes()).digest() == hashlib.sha256(pb.read_bytes()).digest()
 
 
-def test_pairs_are_pixel_aligned(tmp_path):
+def test_pairs_are_pixel_aligned(tmp_path, summer_day_samples):
     """The RGB of a pair is rendered through the thermal camera: an object edge sits on the same pixels."""
-    from levee_inspect.synth.dataset import render_sample, sample_scene
-    from levee_inspect.synth.noise import NoiseBank
-
-    bank = NoiseBank(np.random.default_rng(0))
     found = 0
-    for i in range(12):
-        cfg, _ = sample_scene(np.random.default_rng([7, i]), 0)
-        if cfg.season != "summer" or not (8.0 < cfg.time_of_day < 16.0):
-            continue
-        temp_c, haz, cold, bgr, info = render_sample(i, 7, bank)
+    for i, (temp_c, _haz, _cold, bgr, _info) in summer_day_samples(7, 12):
         g = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
         tt = temp_c.astype(np.float32)
         # cross-correlate gradient magnitudes: the best shift must be (0, 0)

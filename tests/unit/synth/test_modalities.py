@@ -6,19 +6,10 @@ import cv2
 import numpy as np
 
 
-def test_modalities_differ_like_lwir_and_visible():
+def test_modalities_differ_like_lwir_and_visible(summer_day_samples):
     """RGB carries fine texture that thermal lacks; hazards stand out in thermal, hardly in RGB."""
-    from levee_inspect.synth.dataset import render_sample, sample_scene
-    from levee_inspect.synth.noise import NoiseBank
-
-    bank = NoiseBank(np.random.default_rng(0))
     checked = 0
-    for i in range(40):
-        # the scene draw is cheap: render only summer-day samples
-        cfg, _ = sample_scene(np.random.default_rng([5, i]), 0)
-        if cfg.season != "summer" or not (8.0 < cfg.time_of_day < 16.0):
-            continue
-        temp_c, haz, cold, bgr, info = render_sample(i, 5, bank)
+    for _i, (temp_c, haz, _cold, bgr, info) in summer_day_samples(5, 40):
         if info["n_hazard_px"] < 2000:
             continue
         g = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(np.float32)
