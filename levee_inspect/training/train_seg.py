@@ -187,7 +187,12 @@ def train(
     test_ds = _open_split(data_dir, test_split, "test", required=test_split is not None)
     if test_ds is not None:
         chosen = set(train_ds.ids) | (set(val_ds.ids) if val_ds is not None and same_root else set())
-        if set(test_ds.ids) & chosen:
+        if set(test_ds.ids) & chosen and test_split is None:
+            # the layout's default test list is part of what was trained or chosen on: no test curve
+            print(f"note: {test_ds.split_file} overlaps the training or validation split; no test curve "
+                  "(evaluate held-out frames with levee-inspect evaluate-seg)")
+            test_ds = None
+        elif set(test_ds.ids) & chosen:
             raise ConfigError(f"test split {test_ds.split_file} shares ids with the training or validation split",
                               hint="held-out metrics need disjoint splits")
     aug = Augmenter(

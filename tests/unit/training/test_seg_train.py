@@ -245,6 +245,15 @@ def test_best_is_chosen_on_validation_and_test_is_only_reported(tmp_path):
     (data / "split" / "bad_val.txt").write_text(ids[0] + "\n")
     with pytest.raises(ConfigError, match="share ids"):
         train(_tiny_cfg(epochs=1, steps_per_epoch=1), data, tmp_path / "run2", eval_split="split/bad_val.txt", progress=False)
+    # training on every frame (the layout's test list included): the default test list is dropped, an
+    # explicit one that overlaps is refused
+    (data / "split" / "all.txt").write_text("\n".join(ids[:4] + ids[6:]) + "\n")
+    train(_tiny_cfg(epochs=1, steps_per_epoch=1), data, tmp_path / "run3", split="split/all.txt", progress=False)
+    log3 = [json.loads(x) for x in (tmp_path / "run3" / "log.jsonl").read_text().splitlines()]
+    assert "test" not in log3[-1] and log3[-1]["val"]["n_images"] == 2
+    with pytest.raises(ConfigError, match="shares ids"):
+        train(_tiny_cfg(epochs=1, steps_per_epoch=1), data, tmp_path / "run4", split="split/all.txt",
+              test_split="split/test.txt", progress=False)
 
 
 def test_ignore_masks_leave_pixels_out_of_loss_and_metrics(tmp_path):
