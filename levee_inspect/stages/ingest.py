@@ -1,6 +1,8 @@
 """ingest (flight): index the flight folder, pair thermal and RGB frames by trigger time,
 interpolate the POS at each trigger, record delta_t_i = t_TIR - t_RGB (paper 3.3.2), and
-list every file not used with its reason."""
+list every file not used with its reason. A DJI flight folder (no POS, no trigger log, DJI XMP
+poses in the photos: levee_inspect.io.dji_flight) gets the same frame table from the photos'
+own XMP / EXIF poses and capture times."""
 
 from __future__ import annotations
 
@@ -19,6 +21,9 @@ from levee_inspect.pipeline import FlightStage
 class IngestConfig(StageConfig):
     max_pair_dt_s: float = Field(1.0, gt=0, description="largest |t_TIR - t_RGB| for a pair")
     pos_gap_factor: float = Field(5.0, gt=1, description="a POS interval > factor x median dt is a gap")
+    dji_takeoff_h_m: float | None = Field(
+        None, description="DJI flight folder: the take-off point's height in the flight CRS's datum (m); "
+                          "camera z = this + RelativeAltitude instead of AbsoluteAltitude")
 
 
 class Ingest(FlightStage):
@@ -44,8 +49,13 @@ class Ingest(FlightStage):
         if not flight.thermal_files:
             raise InputError("no thermal frame in the flight", path=flight.root / "thermal",
                              hint="expected FLIR R-JPEG (*.jpg) or radiometric TIFF (*.tif)")
+        from levee_inspect.io.dji_flight import is_dji_layout
+
+        if is_dji_layout(flight):
+            return self._run_dji(flight, out_dir, ctx)
         if flight.pos_path is None or not Path(flight.pos_path).is_file():
-            raise InputError("no POS trajectory", path=flight.root / "pos" / "trajectory.csv")
+            raise InputError("no POS trajectory", path=flight.root / "pos" / "trajectory.csv",
+                             hint="or DJI photos with their XMP poses (docs/ingest.md, DJI M3T flight folder)")
         if flight.triggers_path is None or not Path(flight.triggers_path).is_file():
             raise InputError("no trigger log", path=flight.root / "events" / "triggers.csv")
         traj = Trajectory.from_csv(flight.pos_path, flight.crs, gap_factor=self.config.pos_gap_factor)
@@ -55,31 +65,11 @@ class Ingest(FlightStage):
             reasons = "; ".join(sorted({s["reason"] for s in skipped}))[:300]
             raise InputError(f"no usable thermal frame ({len(skipped)} file(s) skipped: {reasons})",
                              path=flight.root, hint="see the reasons; fix the POS/trigger files or the frames")
-        hash_file = ctx.get("hash_file")
-        digests = {}
-        for r in rows:
-            h = hashlib.sha256(canonical_json(r).encode())
-            for k in ("thermal_path", "rgb_path"):
-                if r[k] is None:  # a thermal-only flight
-                    continue
-                h.update((hash_file(Path(r[k])) if hash_file else str(Path(r[k]).stat().st_mtime_ns)).encode())
-            digests[r["stem"]] = h.hexdigest()
-            r["file_digest"] = digests[r["stem"]]
+        digests = self._digests(rows, ctx)
         ingest_art.write_frame_table(out_dir, rows)
         info = {
-            "root": str(flight.root.resolve()),
-            "crs": flight.crs.to_string(),
-            "crs_wkt": flight.crs.to_wkt(),
-            "thermal_cam": flight.thermal_cam.to_dict(),
-            "rgb_cam": flight.rgb_cam.to_dict(),
-            "thermal_mount": {"lever_arm_m": list(flight.thermal_mount.lever_arm_m),
-                              "boresight_deg": list(flight.thermal_mount.boresight_deg)},
-            "rgb_mount": {"lever_arm_m": list(flight.rgb_mount.lever_arm_m),
-                          "boresight_deg": list(flight.rgb_mount.boresight_deg)},
-            "rig_extrinsics": flight.rig.get("extrinsics") or {},
-            "lidar_files": [str(p) for p in flight.lidar_files],
-            "has_rgb": any(r["rgb_path"] is not None for r in rows),
-            "thermal_format": flight.thermal_format,
+            **self._flight_info(flight, rows),
+            "layout": "pos_triggers",
             "trajectory_xy": traj.xyz_w[:: max(1, len(traj.xyz_w) // 400), :2].tolist(),
             "pos_gaps": traj.gaps,
             # the lowest and the median POS height: without LiDAR or a DEM, the ground is taken
@@ -102,4 +92,71 @@ class Ingest(FlightStage):
             "skipped": skipped,
             "summary": f"{len(rows)} of {n_th} thermal frames paired",
             "run_json": {"ingest": summary},
+        }
+
+    def _run_dji(self, flight, out_dir: Path, ctx):
+        """A DJI flight folder: poses and times from each photo's XMP / EXIF (io.dji_flight)."""
+        from levee_inspect.io.dji_flight import build_dji_frame_table
+        from levee_inspect.io.frames import pairing_summary
+
+        rows, skipped, meta = build_dji_frame_table(flight, max_pair_dt_s=self.config.max_pair_dt_s,
+                                                    takeoff_h_m=self.config.dji_takeoff_h_m)
+        if not rows:
+            reasons = "; ".join(sorted({s["reason"] for s in skipped}))[:300]
+            raise InputError(f"no usable thermal frame in the DJI flight ({len(skipped)} file(s) skipped: {reasons})",
+                             path=flight.root, hint="see the reasons (docs/ingest.md, DJI M3T flight folder)")
+        digests = self._digests(rows, ctx)
+        ingest_art.write_frame_table(out_dir, rows)
+        info = {
+            **self._flight_info(flight, rows),
+            "layout": "dji_xmp",
+            "trajectory_xy": meta["trajectory_xy"],
+            "pos_gaps": [],
+            # without LiDAR or a DEM the ground is flat at the take-off height: from the XMP
+            # (AbsoluteAltitude - RelativeAltitude), not from the lowest photo
+            "pos_z_min_m": meta["takeoff_h_m"],
+            "pos_z_median_m": meta["z_median_m"],
+            "dji": {k: v for k, v in meta.items() if k != "trajectory_xy"},
+        }
+        ingest_art.write_flight_info(out_dir, info)
+        summary = pairing_summary(flight, rows, skipped)
+        summary.update({"layout": "dji_xmp", **{k: v for k, v in meta.items() if k not in ("trajectory_xy", "layout")}})
+        return {
+            "frames": [r["stem"] for r in rows],
+            "frame_digests": digests,
+            "skipped": skipped,
+            "summary": f"{len(rows)} of {len(flight.thermal_files)} thermal frames paired (DJI XMP poses)",
+            "run_json": {"ingest": summary},
+        }
+
+    @staticmethod
+    def _digests(rows: list[dict], ctx) -> dict[str, str]:
+        hash_file = ctx.get("hash_file")
+        digests = {}
+        for r in rows:
+            h = hashlib.sha256(canonical_json(r).encode())
+            for k in ("thermal_path", "rgb_path"):
+                if r[k] is None:  # a thermal-only flight
+                    continue
+                h.update((hash_file(Path(r[k])) if hash_file else str(Path(r[k]).stat().st_mtime_ns)).encode())
+            digests[r["stem"]] = h.hexdigest()
+            r["file_digest"] = digests[r["stem"]]
+        return digests
+
+    @staticmethod
+    def _flight_info(flight, rows: list[dict]) -> dict:
+        return {
+            "root": str(flight.root.resolve()),
+            "crs": flight.crs.to_string(),
+            "crs_wkt": flight.crs.to_wkt(),
+            "thermal_cam": flight.thermal_cam.to_dict(),
+            "rgb_cam": flight.rgb_cam.to_dict(),
+            "thermal_mount": {"lever_arm_m": list(flight.thermal_mount.lever_arm_m),
+                              "boresight_deg": list(flight.thermal_mount.boresight_deg)},
+            "rgb_mount": {"lever_arm_m": list(flight.rgb_mount.lever_arm_m),
+                          "boresight_deg": list(flight.rgb_mount.boresight_deg)},
+            "rig_extrinsics": flight.rig.get("extrinsics") or {},
+            "lidar_files": [str(p) for p in flight.lidar_files],
+            "has_rgb": any(r["rgb_path"] is not None for r in rows),
+            "thermal_format": flight.thermal_format,
         }
