@@ -54,6 +54,8 @@ class TrainingConfig(BaseModel):
     epochs: int = Field(1500, ge=1)
     batch_size: int = Field(16, ge=1)
     lr: float = Field(0.05, gt=0)  # DNA-Net repo default; the paper used 0.01
+    # adagrad: DNA-Net's own optimiser; adam: Adam (betas 0.9 / 0.999), for the lr sweep (docs/dnanet.md)
+    optimizer: Literal["adagrad", "adam"] = "adagrad"
     min_lr: float = Field(1e-5, ge=0)
     weight_decay: float = Field(0.0, ge=0)
     crop_size: int = Field(256, ge=0)  # 0: whole frames at input_scale (a blob seen beside its band)
@@ -209,7 +211,10 @@ def train(
     torch.manual_seed(tc.seed)
     fmt = torch.channels_last if tc.channels_last else torch.contiguous_format
     model = DNANet(**arch).to(memory_format=fmt)
-    opt = torch.optim.Adagrad(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    if tc.optimizer == "adam":
+        opt = torch.optim.Adam(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    else:
+        opt = torch.optim.Adagrad(model.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     train_config = {**cfg.model_dump(), "data": str(data_dir), "split": str(train_ds.split_file),
                     "val_split": str(val_ds.split_file) if val_ds else None,
                     "test_split": str(test_ds.split_file) if test_ds else None}
@@ -225,6 +230,10 @@ def train(
         ck = load_checkpoint(last_path)
         if ck["arch"] != arch:
             raise ConfigError(f"--resume with a different model: checkpoint {ck['arch']}, config {arch}", path=last_path)
+        ck_opt = (ck.get("train_config", {}).get("training", {}) or {}).get("optimizer", "adagrad")
+        if ck_opt != tc.optimizer:
+            raise ConfigError(f"--resume with a different optimizer: checkpoint {ck_opt}, config {tc.optimizer}",
+                              path=last_path)
         model.load_state_dict(ck["state_dict"])
         opt.load_state_dict(ck["optimizer"])
         start_epoch, start_step = int(ck["epoch"]), int(ck.get("step", 0))

@@ -342,3 +342,18 @@ def test_validation_from_another_dataset_via_cli(tmp_path):
     assert "seed1" in best["train_config"]["val_split"] and best["metrics"]["n_images"] == 2
     log = json.loads((tmp_path / "run" / "log.jsonl").read_text().splitlines()[0])
     assert log["val"]["n_images"] == 2 and log["test"]["n_images"] == 2
+
+
+def test_adam_option_trains_and_resume_refuses_another_optimizer(tmp_path):
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=6)
+    cfg = _tiny_cfg(epochs=2, steps_per_epoch=2, optimizer="adam", lr=1e-3)
+    train(cfg, data, tmp_path / "run", progress=False, stop_after_steps=2)
+    last = load_checkpoint(tmp_path / "run" / "last.pt")
+    assert "exp_avg" in next(iter(last["optimizer"]["state"].values()))  # Adam's moments, not Adagrad's sum
+    with pytest.raises(ConfigError, match="different optimizer"):
+        train(_tiny_cfg(epochs=2, steps_per_epoch=2), data, tmp_path / "run", resume=True, progress=False)
+    res = train(cfg, data, tmp_path / "run", resume=True, progress=False)
+    assert res["epochs_done"] == 2
