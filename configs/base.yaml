@@ -36,5 +36,17 @@ locate:
 ortho:
   through: calibrated     # thermal pose + one boresight fitted to the calibrated thermal->RGB route (docs/ortho.md)
   gsd_factor: 1.0         # mosaic cell = the thermal GSD, coarsened to stay under max_cells
+plume:                    # flight-level water plumes (docs/outputs.md, docs/devils_river.md)
+  enabled: true
+  polarity: auto          # the polarity enhance used; warm / cold / both to override
+  cell_m: 0.10            # working grid cell (m)
+  level: auto             # per-frame offset levelling, only for non-radiometric (relative) flights
+  water_source: auto      # LiDAR water cells, else a DEM's low area, else the mosaic's smooth region
+  smooth_window_m: 0.5    # thermal water: texture window (local std)
+  smooth_ratio: 0.35      # thermal water: local std below this x its median over the mosaic
+  min_water_m2: 50.0      # smallest water body
+  k_sigma: 3.0            # plume: beyond the water's median by k x its robust spread (1.4826 MAD)
+  min_area_m2: 5.0        # plume: smallest area
+  bank_m: 1.0             # plume: reaches within this distance of the bank
 export:
   chip_px: 192

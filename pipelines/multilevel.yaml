@@ -14,6 +14,8 @@ stages:
                                           polarity: polarity}}
   locate:     {type: locate,     inputs: {ranked: rank, frames: ingest, dilated: dilate, aligned: align, lidar: lidar}}
   ortho:      {type: ortho,      inputs: {frames: ingest, enhanced: enhance, aligned: align, lidar: lidar}}
+  plume:      {type: plume,      inputs: {frames: ingest, enhanced: enhance, lidar: lidar, ortho: ortho,
+                                          polarity: polarity}}
   export:     {type: export,     inputs: {areas: locate, frames: ingest, enhanced: enhance, segmented: segment,
                                           dilated: dilate, aligned: align, lidar: lidar, ortho: ortho,
-                                          polarity: polarity}}
+                                          polarity: polarity, plumes: plume}}

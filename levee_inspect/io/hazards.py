@@ -163,7 +163,8 @@ def _as_area(a: HazardArea | dict) -> HazardArea:
 
 def _sorted_areas(areas) -> list[HazardArea]:
     out = [_as_area(a) for a in areas]
-    out.sort(key=lambda a: (a.rank, a.area_id))
+    # flight-level water plumes (extra kind "water_plume") are ranked on their own track, after the spots
+    out.sort(key=lambda a: (a.extra.get("kind") == "water_plume", a.rank, a.area_id))
     return out
 
 

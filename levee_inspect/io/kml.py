@@ -72,6 +72,8 @@ def _fmt(v: float, nd: int) -> str:
 
 
 def _placemark_name(a: HazardArea) -> str:
+    if a.extra.get("kind") == "water_plume":  # flight-level plume: its own ranking, P1, P2, ...
+        return f"Water plume P{a.rank} {_fmt(a.area_m2, 0)} m\u00b2"
     return f"#{a.rank} Avg {_fmt(a.avg_intensity, 1)}"
 
 
@@ -110,9 +112,13 @@ def _description(a: HazardArea, images: dict[str, str]) -> str:
     ]
     if a.class_hint:
         rows.append(("Class hint", a.class_hint))
+    if a.extra.get("evidence"):
+        rows.insert(0, ("Kind", str(a.extra.get("kind", ""))))
+        rows.insert(3, ("Evidence", str(a.extra["evidence"])))
     if a.extra.get("missing_evidence"):
         rows.insert(2, ("Missing evidence", str(a.extra["missing_evidence"])))
-    parts = [f"<h3>#{a.rank} &#8212; {_h(a.urgency)}</h3>", '<table border="1" cellpadding="2">']
+    tag = f"Water plume P{a.rank}" if a.extra.get("kind") == "water_plume" else f"#{a.rank}"
+    parts = [f"<h3>{_h(tag)} &#8212; {_h(a.urgency)}</h3>", '<table border="1" cellpadding="2">']
     parts += [f"<tr><td>{_h(k)}</td><td>{_h(v)}</td></tr>" for k, v in rows]
     parts.append("</table>")
     for kind in CHIP_KINDS:
@@ -175,6 +181,7 @@ def build_kml(
             ("avg_intensity", a.avg_intensity), ("void_fraction", a.void_fraction), ("area_m2", a.area_m2),
             ("delta_t_c", a.delta_t_c), ("mean_temp_c", a.mean_temp_c), ("n_views", a.n_views),
             ("best_frame", a.best_frame), ("frames", ";".join(a.frames)), ("class_hint", a.class_hint or ""),
+            *((("kind", a.extra["kind"]),) if a.extra.get("kind") else ()),
         ):
             if isinstance(val, float):
                 val = repr(val) if math.isfinite(val) else ""

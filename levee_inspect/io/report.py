@@ -220,7 +220,7 @@ def render_overview_png(areas, overview: dict) -> bytes:
         c = tuple(int(v) for v in np.round(to_px(x, y)))
         cv2.circle(canvas, c, 7, (0, 0, 0), -1, cv2.LINE_AA)
         cv2.circle(canvas, c, 5, col, -1, cv2.LINE_AA)
-        _put_label(canvas, str(a.rank), (c[0] + 8, c[1] - 6), 0.6)
+        _put_label(canvas, f"P{a.rank}" if _is_plume(a) else str(a.rank), (c[0] + 8, c[1] - 6), 0.6)
 
     # Scale bar and north arrow: the plot is north-up in the projected CRS.
     bar_m = _scale_bar_m(W * px_m)
@@ -314,6 +314,25 @@ def _ranked_table(areas: list[HazardArea]) -> str:
     return _table(header, rows, left={1, 11, 12, 13})
 
 
+def _is_plume(a: HazardArea) -> bool:
+    return a.extra.get("kind") == "water_plume"
+
+
+def _plume_table(plumes: list[HazardArea]) -> str:
+    """The flight-level water plumes (their own ranking P1, P2, ...) and their evidence."""
+    rows = []
+    for a in plumes:
+        x = a.extra
+        rows.append([
+            f'<a href="#plume-{a.rank}">P{a.rank}</a>',
+            f'<span class="sw" style="background:{_URGENCY_CSS[a.urgency]}"></span>{_e(a.urgency)}',
+            _e(x.get("sign", "")), _e(_fmt(a.area_m2, 1)), _e(_fmt(a.delta_t_c, 2)), _e(x.get("contrast_units", "")),
+            _e(_fmt(x.get("excess_sigma"), 1)), _e(_fmt(x.get("bank_m"), 2)), _e(a.n_views),
+            _e(x.get("water_source", "")), f"{a.lat_deg:.7f}", f"{a.lon_deg:.7f}", _e(a.best_frame)])
+    return _table(["plume", "urgency", "sign", "area m\u00b2", "contrast", "units", "x spread", "to bank m",
+                   "frames", "water mask", "lat", "lon", "best frame"], rows, left={1, 2, 5, 9, 12})
+
+
 def _area_card(a: HazardArea, base_dir: Path | None) -> str:
     chips = []
     for kind in CHIP_KINDS:
@@ -329,9 +348,16 @@ def _area_card(a: HazardArea, base_dir: Path | None) -> str:
                      f"<figcaption>{_e(kind)}</figcaption></figure>")
     frames = ", ".join(_e(f) for f in a.frames) or "n/a"
     xyz = f"{_fmt(a.x_w, 2)}, {_fmt(a.y_w, 2)}, {_fmt(a.z_w, 2)} ({_e(a.crs or 'world')})"
+    if _is_plume(a):
+        head = (f'<div class="area" id="plume-{a.rank}"><h3><span class="sw" style="background:'
+                f'{_URGENCY_CSS[a.urgency]}"></span>Water plume P{a.rank} &#8212; {_e(a.urgency)}</h3>'
+                f"<p>{_e(a.extra.get('evidence', ''))}</p>")
+    else:
+        head = (f'<div class="area" id="area-{a.rank}"><h3><span class="sw" style="background:'
+                f'{_URGENCY_CSS[a.urgency]}"></span>#{a.rank} &#8212; {_e(a.urgency)} &#8212; Avg '
+                f"{_e(_fmt(a.avg_intensity, 1))}</h3>")
     return (
-        f'<div class="area" id="area-{a.rank}"><h3><span class="sw" style="background:{_URGENCY_CSS[a.urgency]}">'
-        f"</span>#{a.rank} &#8212; {_e(a.urgency)} &#8212; Avg {_e(_fmt(a.avg_intensity, 1))}</h3>"
+        head +
         f"<p>Area id {_e(a.area_id)}; best frame {_e(a.best_frame)}; {a.n_views} view(s): {frames}<br/>"
         f"lat, lon {a.lat_deg:.7f}, {a.lon_deg:.7f}; x, y, z {xyz}</p>"
         f'<div class="chips">{"".join(chips) or "<span class=muted>no chips</span>"}</div></div>'
@@ -347,7 +373,9 @@ def write_report(areas, path: str | os.PathLike, overview: dict | None = None,
     overview = dict(overview or {})
     p = Path(path)
     base = Path(chip_base_dir) if chip_base_dir is not None else p.resolve().parent
-    areas = _sorted_areas(areas)
+    every = _sorted_areas(areas)
+    plumes = [a for a in every if _is_plume(a)]
+    areas = [a for a in every if not _is_plume(a)]
     title = overview.get("title") or "levee_inspect hazard report"
     n_by = {u: sum(a.urgency == u for a in areas) for u in _URGENCY_CSS}
     meta = []
@@ -355,7 +383,7 @@ def write_report(areas, path: str | os.PathLike, overview: dict | None = None,
                        ("config_hash", "Config hash")):
         if overview.get(key):
             meta.append(f"{_e(label)}: {_e(overview[key])}")
-    ov_png = render_overview_png(areas, overview)
+    ov_png = render_overview_png(every, overview)
     kind = overview.get("raster_kind", "intensity") if overview.get("raster") is not None else None
     backdrop = {"intensity": "LiDAR intensity (black = no return)", "dsm": "DSM (viridis, low = dark)",
                 None: "no raster"}.get(kind, _e(kind))
@@ -389,10 +417,12 @@ def write_report(areas, path: str | os.PathLike, overview: dict | None = None,
         '<h2 id="overview">Overview</h2>',
         f"<p>Backdrop: {backdrop}; cyan = flight path (dot = start); numbers = rank.</p>",
         f'<img class="ov" id="overview-img" src="{_data_uri(ov_png)}" alt="overview plot"/>',
+        ('<h2 id="plumes">Water plumes (flight level, ranked P1, P2, ...)</h2>' + _plume_table(plumes)
+         if plumes else ""),
         '<h2 id="ranked">Ranked areas</h2>',
         _ranked_table(areas) if areas else "<p>No areas.</p>",
         '<h2 id="chips">Areas and chips</h2>',
-        "".join(_area_card(a, base) for a in areas),
+        "".join(_area_card(a, base) for a in plumes + areas),
         "</body></html>",
     ]
     return atomic_write_text(p, "\n".join(x for x in parts if x) + "\n")

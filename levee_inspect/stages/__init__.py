@@ -16,5 +16,6 @@ REGISTRY: dict[str, str] = {
     "rank": "levee_inspect.stages.rank:Rank",
     "locate": "levee_inspect.stages.locate:Locate",
     "ortho": "levee_inspect.stages.ortho:Ortho",
+    "plume": "levee_inspect.stages.plume:Plume",
     "export": "levee_inspect.stages.export:Export",
 }

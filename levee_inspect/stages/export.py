@@ -21,6 +21,7 @@ from levee_inspect.io.artifacts import ingest as ingest_art
 from levee_inspect.io.artifacts import lidar as lidar_art
 from levee_inspect.io.artifacts import locate as locate_art
 from levee_inspect.io.artifacts import ortho as ortho_art
+from levee_inspect.io.artifacts import plume as plume_art
 from levee_inspect.io.artifacts import segment as segment_art
 from levee_inspect.pipeline import FlightStage
 
@@ -43,7 +44,7 @@ class Export(FlightStage):
     name = "export"
     version = "1"
     Config = ExportConfig
-    inputs = ("areas", "frames", "enhanced", "segmented", "dilated", "aligned", "lidar", "ortho", "polarity")
+    inputs = ("areas", "frames", "enhanced", "segmented", "dilated", "aligned", "lidar", "ortho", "polarity", "plumes")
     deliverables = ("*",)
 
     def run(self, inputs, out_dir: Path, ctx):
@@ -66,8 +67,11 @@ class Export(FlightStage):
             if a.get("lidar") is False:
                 extra["missing_evidence"] = "LiDAR (none on this flight): ranked on the thermal evidence alone"
             areas.append(HazardArea(**core, chips=chips, extra=extra))
+        plumes = self._plume_areas(inputs["plumes"], info)
         path_ll = _flight_path_lonlat(info)
         overview = self._overview(info, inputs["lidar"], inputs)
+        overview["notes"] = list(overview.get("notes") or []) + [_plume_note(inputs["plumes"], len(plumes))]
+        areas += plumes
         overlay = ortho_art.overlay_png(inputs["ortho"], c.overlay_max_px) if c.kmz_overlay else None
         formats = OUTPUT_FORMATS + (("gpkg",) if c.geopackage else ())
         write_outputs(areas, out_dir, c.title, overview=overview, flight_path_lonlat=path_ll, formats=formats,
@@ -79,7 +83,40 @@ class Export(FlightStage):
             for fid, p in seg.frames.items():
                 shutil.copyfile(segment_art.mask_path(p), out_dir / "masks" / f"{fid}.png")
                 n_masks += 1
-        return {"summary": f"{len(areas)} areas, {n_masks} masks"}
+        return {"summary": f"{len(areas) - len(plumes)} areas, {len(plumes)} water plumes, {n_masks} masks"}
+
+    def _plume_areas(self, handle, info: dict) -> list:
+        """The plume stage's areas as HazardArea records of kind water_plume (their own ranks;
+        the evidence record in extra: docs/outputs.md)."""
+        from levee_inspect.imaging.water_plume import plume_chip
+        from levee_inspect.io.hazards import HazardArea
+
+        rec = plume_art.read_plumes(handle)
+        grid = plume_art.read_grid(handle) if rec.get("areas") else None
+        rel = rec.get("units") != ortho_art.UNITS_C
+        unit = "relative (counts / grey levels, not deg C)" if rel else "deg C"
+        out = []
+        for p in rec.get("areas") or []:
+            chip = plume_chip(grid["values"], grid["labels"], int(p["rank"]), self.config.chip_px) if grid else None
+            extra = {"kind": plume_art.KIND, "sign": p["sign"], "contrast": p["contrast"], "contrast_units": unit,
+                     "peak_contrast": p["peak_contrast"], "water_level": p["level"], "water_spread": p["spread"],
+                     "excess_sigma": p["excess_sigma"], "bank_m": p["bank_m"], "frame_shares": p["frame_shares"],
+                     "water_source": p["water_source"],
+                     "evidence": (f"{p['sign']} water plume: {p['area_m2']:.1f} m2, mean {p['contrast']:+.2f} "
+                                  f"{'(relative)' if rel else 'deg C'} against the water's level "
+                                  f"({p['excess_sigma']:.1f} x its spread), within {p['bank_m']:.2f} m of the bank, "
+                                  f"seen in {len(p['frames'])} frames, water mask from {p['water_source']}")}
+            if rel:
+                extra["units"] = "relative: delta_t_c and mean_temp_c are grey levels / counts, not deg C"
+            cw = p["center_w"]
+            out.append(HazardArea(
+                rank=p["rank"], area_id=p["area_id"], lon_deg=p["lon_deg"], lat_deg=p["lat_deg"], x_w=cw[0],
+                y_w=cw[1], z_w=cw[2], crs=info.get("crs", ""), outline_lonlat=p["outline_lonlat"],
+                area_m2=p["area_m2"], delta_t_c=p["contrast"], mean_temp_c=p["level"] + p["contrast"],
+                n_views=len(p["frames"]), frames=p["frames"], best_frame=p["best_frame"], score=p["score"],
+                urgency=p["urgency"], class_hint=plume_art.KIND,
+                chips={"thermal": chip} if chip is not None else {}, extra=extra))
+        return out
 
     def _chips(self, a: dict, enh, ali, dil) -> dict:
         from levee_inspect.imaging.chips import lidar_bgr, render_chips, thermal_bgr
@@ -120,6 +157,15 @@ class Export(FlightStage):
         ov.update(raster=small, raster_kind="intensity",
                   raster_geotransform=(g.x0, g.cell_m * step, 0.0, g.y0, 0.0, -g.cell_m * step))
         return ov
+
+
+def _plume_note(handle, n: int) -> str:
+    rec = plume_art.read_plumes(handle)
+    if not rec.get("enabled", True):
+        return "Water plumes: not looked for (plume.enabled: false)."
+    w = rec.get("water") or {}
+    return (f"Water plumes (flight level, ranked P1..): {n} found, polarity {rec.get('polarity')}; water mask "
+            f"{w.get('water_m2', 0):.0f} m\u00b2 from {w.get('source', 'n/a')}.")
 
 
 def _flight_path_lonlat(info: dict) -> list[list[float]]:

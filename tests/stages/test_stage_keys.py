@@ -23,6 +23,7 @@ CHANGE = {
     "rank": "rule=paper",
     "locate": "merge_m=1.0",
     "ortho": "gsd_factor=2.0",
+    "plume": "k_sigma=4.0",
     "export": "chip_px=128",
 }
 

@@ -1,0 +1,394 @@
+"""Flight-level water plumes: groundwater or seep water entering a river, a pond or floodwater
+from the bank, seen as a large, diffuse patch of water warmer (winter) or colder (summer) than
+the water body's own level. The spot detector (DNA-Net on single frames) answers to compact
+blobs of 0.01-1 m2; a plume is tens to hundreds of m2 with a gradient of a few grey levels per
+metre, so it is found here on a flight-level mosaic instead (issue 16, docs/devils_river.md).
+
+Public API
+----------
+PlumeConfig                                   the `plume` stage's settings (configs/base.yaml)
+work_grid(bounds, cell_m) -> OrthoGrid        the coarse working grid over the ortho mosaic's bounds
+sample_frame(grid, z, view, image, gsd_m) -> FrameSamples
+    every grid cell the frame sees (inverse mapping as in geometry/ortho.py), with the frame's
+    value there (box-averaged to the cell) and the off-nadir tan^2
+level_offsets(samples, min_overlap=50, ridge=1e-3) -> (offsets (n,), info)
+    per-frame additive offsets of non-radiometric frames, least squares over the median
+    differences in the overlaps (mean offset 0)
+compose(grid, samples, offsets=None) -> (values (rows, cols) float32 NaN = unseen, winner int32 -1)
+    nadir-most mosaic of the (levelled) samples
+local_std(values, cell_m, window_m) -> (rows, cols) float32
+water_from_thermal(values, cell_m, cfg) -> (mask, info)
+    the water body of a flight without LiDAR water evidence: the large smooth low-texture region
+water_from_dem(z, values, cell_m, cfg) -> (mask, info)
+    cells within cfg.dem_band_m of the DEM's low level, smooth and connected
+water_from_lidar(water_cells) -> (mask, info)
+    LiDAR water cells (voids, class 9, dark / sparse returns) resampled onto the grid, cleaned
+find_plumes(values, water, cell_m, polarity, cfg) -> (labels int32, [dict])
+    the plumes and their statistics (see find_plumes)
+outline_cells(mask) -> (N, 2) float (row, col) of the component's simplified outer contour
+frames_seen(cells, samples, winner) -> (frames [(index, share)], best index)
+
+Rule (defaults in PlumeConfig):
+  1. Working grid: the ortho mosaic's bounds at cell_m (10 cm: a plume of a few m2 is hundreds
+     of cells, a 500 m levee stays under a few M cells). Each frame is box-averaged to the cell
+     and mapped through its pose onto the DSM; the nadir-most frame wins a cell.
+  2. Non-radiometric frames (relative units) drift in offset from frame to frame (AGC / flat-
+     field corrections); the offsets are levelled first: o_i - o_j = median(v_i - v_j) over the
+     cells both frames see, least squares with sum(o) = 0 (`level: auto` = only for relative
+     flights; radiometric frames keep their deg C).
+  3. Water: LiDAR water cells when the flight has them; else a DEM's low area when the
+     surface is a DEM; else the thermal rule: local std over smooth_window_m below smooth_ratio x
+     the median local std of the covered mosaic, closed over close_m, components of at least
+     min_water_m2.
+  4. Plume: the water's level and spread are its median and 1.4826 x MAD; the water values are
+     averaged over plume_smooth_m (water cells only); a plume is a connected set of water cells
+     whose averaged excess (warm: value - level, cold: level - value) is above k_sigma x spread
+     (and whose own 3 x 3 cell excess is too: the average's blur does not widen the outline),
+     of at least min_area_m2, reaching within bank_m of the bank (covered land next to the water:
+     a seep enters from the bank). Score = the integrated excess, sum of excess / spread x cell
+     area (sigma m2); rank 1 = largest score.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from levee_inspect.config import StageConfig
+from levee_inspect.geometry.ortho import OrthoGrid
+
+
+class PlumeConfig(StageConfig):
+    enabled: bool = Field(True, description="find flight-level water plumes (off: the stage writes no area)")
+    polarity: Literal["auto", "warm", "cold", "both"] = Field(
+        "auto", description="auto: the polarity enhance used (its config, else the polarity stage's decision); "
+                            "warm: plumes warmer than the water (winter), cold: colder (summer); both: either")
+    cell_m: float = Field(0.10, gt=0.005, le=2.0, description="working grid cell (m), at least the mosaic cell")
+    level: Literal["auto", "on", "off"] = Field(
+        "auto", description="per-frame offset levelling; auto: only for non-radiometric (relative) flights")
+    min_overlap_cells: int = Field(50, ge=5, description="levelling: frame pairs sharing fewer cells are ignored")
+    water_source: Literal["auto", "lidar", "dem", "thermal"] = Field(
+        "auto", description="auto: LiDAR water cells if any, else a DEM's low area, else the thermal rule")
+    lidar_window_m: float = Field(5.0, gt=0, description="LiDAR water: window of the local median (as polarity)")
+    lidar_ratio: float = Field(0.4, gt=0, lt=1, description="LiDAR water: intensity / returns below this x it")
+    dem_band_m: float = Field(0.5, gt=0, description="DEM water: cells within this height of the DEM's 2nd percentile")
+    smooth_window_m: float = Field(0.5, gt=0, description="thermal water: window of the local std (texture)")
+    smooth_ratio: float = Field(0.35, gt=0, le=1, description="thermal water: local std below this x its median")
+    close_m: float = Field(1.0, ge=0, description="water mask: closing (fills the plume's wisps and seams)")
+    min_water_m2: float = Field(50.0, ge=0, description="water mask: smallest water body kept")
+    plume_smooth_m: float = Field(1.0, gt=0, description="plume: mean of the water values over this window")
+    k_sigma: float = Field(3.0, gt=0, description="plume: excess over the water level above k_sigma x its spread")
+    min_area_m2: float = Field(5.0, gt=0, description="plume: smallest area")
+    bank_m: float = Field(1.0, ge=0, description="plume: must reach within this distance of the bank")
+    high_area_m2: float = Field(50.0, gt=0, description="urgency high from this area (m2), else medium")
+    max_areas: int = Field(20, ge=1, description="most plume areas reported (by score)")
+
+
+@dataclass
+class FrameSamples:
+    """One frame on the working grid: flat cell indices (sorted), values, off-nadir tan^2."""
+
+    idx: np.ndarray
+    val: np.ndarray
+    tan2: np.ndarray
+
+
+def work_grid(bounds, cell_m: float) -> OrthoGrid:
+    return OrthoGrid.for_bounds(bounds, cell_m)
+
+
+def _box_nan(image: np.ndarray, k: int) -> np.ndarray:
+    """Box mean of a float image over k x k pixels, NaN pixels left out (NaN where all are)."""
+    import cv2
+
+    img = np.asarray(image, dtype=np.float32)
+    if k <= 1:
+        return img
+    ok = np.isfinite(img).astype(np.float32)
+    s = cv2.blur(np.where(ok > 0, img, 0).astype(np.float32), (k, k), borderType=cv2.BORDER_REPLICATE)
+    n = cv2.blur(ok, (k, k), borderType=cv2.BORDER_REPLICATE)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0.5, s / np.maximum(n, 1e-6), np.nan).astype(np.float32)
+
+
+def sample_frame(grid: OrthoGrid, z: np.ndarray, view, image: np.ndarray, gsd_m: float,
+                 window=None) -> FrameSamples:
+    """The grid cells the frame sees (window: (r0, r1, c0, c1) or None = the whole grid)."""
+    import cv2
+
+    r0, r1, c0, c1 = window if window is not None else (0, grid.rows, 0, grid.cols)
+    c = view.center_w
+    zz = np.asarray(z[r0:r1, c0:c1], dtype=np.float32)
+    dx = grid.x0 + (np.arange(c0, c1, dtype=np.float64) + 0.5) * grid.cell_m - c[0]
+    dy = grid.y0 - (np.arange(r0, r1, dtype=np.float64) + 0.5) * grid.cell_m - c[1]
+    dz = zz - np.float32(c[2])
+    u, v, front = view.project_grid(dx, dy, dz)
+    h, w = image.shape[:2]
+    with np.errstate(invalid="ignore"):
+        sel = front & (dz < 0) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+    if not sel.any():
+        return FrameSamples(np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32))
+    k = max(1, int(round(grid.cell_m / max(float(gsd_m), 1e-6))))
+    src = _box_nan(image, k)
+    val = cv2.remap(src, np.where(sel, u, -1).astype(np.float32), np.where(sel, v, -1).astype(np.float32),
+                    interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan"))
+    tan2 = ((dx * dx)[None, :] + (dy * dy)[:, None]) / np.maximum(dz.astype(np.float64) ** 2, 1e-12)
+    sel &= np.isfinite(val)
+    rr, cc = np.nonzero(sel)
+    idx = (rr + r0).astype(np.int64) * grid.cols + (cc + c0)
+    return FrameSamples(idx, val[sel].astype(np.float32), tan2[sel].astype(np.float32))
+
+
+def level_offsets(samples: list[FrameSamples], min_overlap: int = 50, ridge: float = 1e-3) -> tuple[np.ndarray, dict]:
+    """Additive offset per frame so that overlapping frames agree: minimise
+    sum_pairs n_ij (o_i - o_j - d_ij)^2 / sum n + ridge sum o_i^2 with d_ij = median(v_i - v_j)
+    over the shared cells, and sum(o) = 0. Frames with no usable overlap keep offset 0.
+    Subtract the offsets from the values (v - o_i)."""
+    n = len(samples)
+    rows, rhs, wts = [], [], []
+    lo = [int(s.idx[0]) if len(s.idx) else 0 for s in samples]
+    hi = [int(s.idx[-1]) if len(s.idx) else -1 for s in samples]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if hi[i] < lo[j] or hi[j] < lo[i]:
+                continue
+            com, ia, ib = np.intersect1d(samples[i].idx, samples[j].idx, assume_unique=True, return_indices=True)
+            if len(com) < min_overlap:
+                continue
+            rows.append((i, j))
+            rhs.append(float(np.median(samples[i].val[ia] - samples[j].val[ib])))
+            wts.append(float(len(com)))
+    info = {"pairs": len(rows), "frames": n}
+    if not rows:
+        info["offsets_range"] = [0.0, 0.0]
+        return np.zeros(n), info
+    wts_a = np.sqrt(np.asarray(wts) / np.sum(wts))
+    A = np.zeros((len(rows) + n + 1, n))
+    b = np.zeros(len(rows) + n + 1)
+    for k, ((i, j), d, w) in enumerate(zip(rows, rhs, wts_a, strict=True)):
+        A[k, i], A[k, j], b[k] = w, -w, w * d
+    A[len(rows):len(rows) + n] = np.eye(n) * np.sqrt(ridge / n)
+    A[-1] = 1.0
+    o = np.linalg.lstsq(A, b, rcond=None)[0]
+    o -= o.mean()
+    res = np.array([o[i] - o[j] - d for (i, j), d in zip(rows, rhs, strict=True)])
+    info.update(offsets_range=[float(o.min()), float(o.max())], residual_median=float(np.median(np.abs(res))),
+                pair_difference_median=float(np.median(np.abs(rhs))))
+    return o, info
+
+
+def compose(grid: OrthoGrid, samples: list[FrameSamples], offsets=None) -> tuple[np.ndarray, np.ndarray]:
+    """Nadir-most mosaic (values - the frame's offset) and the winning frame per cell."""
+    n = grid.rows * grid.cols
+    vals = np.full(n, np.nan, np.float32)
+    best = np.full(n, np.inf, np.float32)
+    win = np.full(n, -1, np.int32)
+    for i, s in enumerate(samples):
+        if not len(s.idx):
+            continue
+        take = s.tan2 < best[s.idx]
+        ix = s.idx[take]
+        vals[ix] = s.val[take] - (np.float32(offsets[i]) if offsets is not None else np.float32(0))
+        best[ix] = s.tan2[take]
+        win[ix] = i
+    return vals.reshape(grid.shape), win.reshape(grid.shape)
+
+
+def _odd(n: float) -> int:
+    return max(1, int(round(n))) | 1
+
+
+def _mean_nan(values: np.ndarray, mask: np.ndarray, k: int) -> np.ndarray:
+    """Mean of values over k x k cells, only cells of mask counted (NaN where none)."""
+    import cv2
+
+    w = mask.astype(np.float32)
+    s = cv2.blur(np.where(mask, np.nan_to_num(values), 0).astype(np.float32), (k, k), borderType=cv2.BORDER_CONSTANT)
+    c = cv2.blur(w, (k, k), borderType=cv2.BORDER_CONSTANT)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(c > 1e-6, s / np.maximum(c, 1e-6), np.nan).astype(np.float32)
+
+
+def local_std(values: np.ndarray, cell_m: float, window_m: float) -> np.ndarray:
+    """Local standard deviation over window_m of the covered cells (NaN where uncovered)."""
+    fin = np.isfinite(values)
+    k = _odd(window_m / cell_m)
+    m = _mean_nan(values, fin, k)
+    m2 = _mean_nan(np.where(fin, values, 0) ** 2, fin, k)
+    sd = np.sqrt(np.maximum(m2 - m.astype(np.float64) ** 2, 0)).astype(np.float32)
+    return np.where(fin, sd, np.nan).astype(np.float32)
+
+
+def _clean(mask: np.ndarray, covered: np.ndarray, cell_m: float, close_m: float, min_m2: float) -> np.ndarray:
+    """Close over close_m (inside the covered cells), drop components under min_m2."""
+    import cv2
+
+    m = mask.astype(np.uint8)
+    k = _odd(close_m / cell_m)
+    if k > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    m &= covered.astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[1:] = st[1:, cv2.CC_STAT_AREA] * cell_m * cell_m >= min_m2
+    return keep[lab]
+
+
+def water_from_thermal(values: np.ndarray, cell_m: float, cfg: PlumeConfig) -> tuple[np.ndarray, dict]:
+    """Smooth low-texture region (module docstring, rule 3)."""
+    fin = np.isfinite(values)
+    sd = local_std(values, cell_m, cfg.smooth_window_m)
+    if not fin.any():
+        return np.zeros(values.shape, bool), {"source": "thermal", "water_m2": 0.0}
+    med = float(np.median(sd[fin]))
+    thr = cfg.smooth_ratio * med
+    # the mosaic's own border (half a window) has a one-sided std: keep it out of the seed
+    smooth = fin & (sd <= thr)
+    water = _clean(smooth, fin, cell_m, cfg.close_m, cfg.min_water_m2)
+    return water, {"source": "thermal", "texture_median": med, "texture_threshold": thr,
+                   "water_m2": float(water.sum() * cell_m * cell_m)}
+
+
+def water_from_dem(z: np.ndarray, values: np.ndarray, cell_m: float, cfg: PlumeConfig) -> tuple[np.ndarray, dict]:
+    """DEM low area: within dem_band_m of the DEM's 2nd percentile under the covered cells."""
+    fin = np.isfinite(values) & np.isfinite(z)
+    if not fin.any():
+        return np.zeros(values.shape, bool), {"source": "dem", "water_m2": 0.0}
+    low = float(np.percentile(z[fin], 2))
+    water = _clean(fin & (z <= low + cfg.dem_band_m), fin, cell_m, cfg.close_m, cfg.min_water_m2)
+    return water, {"source": "dem", "dem_low_m": low, "dem_band_m": cfg.dem_band_m,
+                   "water_m2": float(water.sum() * cell_m * cell_m)}
+
+
+def water_from_lidar(water_cells: np.ndarray, covered: np.ndarray, cell_m: float,
+                     cfg: PlumeConfig) -> tuple[np.ndarray, dict]:
+    water = _clean(np.asarray(water_cells, bool) & covered, covered, cell_m, cfg.close_m, cfg.min_water_m2)
+    return water, {"source": "lidar", "water_m2": float(water.sum() * cell_m * cell_m)}
+
+
+def find_plumes(values: np.ndarray, water: np.ndarray, cell_m: float, polarity: str,
+                cfg: PlumeConfig) -> tuple[np.ndarray, list[dict]]:
+    """Label image (0 = none, k = the k-th plume by score) and per plume: sign, area_m2, n_cells,
+    contrast (mean value - the water's level, the flight's units), peak (95th percentile of the
+    signed excess, signed back), excess_sigma (mean excess / spread), score (sigma m2),
+    bank_m (distance from the plume to the bank), cell (row, col) of its point (the cell of
+    the plume nearest its centroid), level, spread."""
+    import cv2
+
+    fin = np.isfinite(values)
+    water = water & fin
+    labels = np.zeros(values.shape, np.int32)
+    if water.sum() < 10:
+        return labels, []
+    wv = values[water].astype(np.float64)
+    level = float(np.median(wv))
+    spread = float(1.4826 * np.median(np.abs(wv - level)))
+    if spread <= 0:
+        spread = float(np.std(wv)) or 1e-6
+    sm = _mean_nan(values, water, _odd(cfg.plume_smooth_m / cell_m))
+    fine_v = _mean_nan(values, water, 3)
+    land = fin & ~water
+    # distance (m) of every cell to the nearest land cell (the bank); no land -> infinite
+    if land.any():
+        dist = cv2.distanceTransform((~land).astype(np.uint8), cv2.DIST_L2, 5) * cell_m
+    else:
+        dist = np.full(values.shape, np.inf, np.float32)
+    signs = {"warm": [1], "cold": [-1], "both": [1, -1]}[polarity]
+    found = []
+    for sgn in signs:
+        with np.errstate(invalid="ignore"):
+            ex = sgn * (sm - level) / spread
+            fine = sgn * (fine_v - level) / spread
+            cand = (water & (ex > cfg.k_sigma)).astype(np.uint8)
+        n, lab, st, cen = cv2.connectedComponentsWithStats(cand, connectivity=8)
+        for i in range(1, n):
+            if st[i, cv2.CC_STAT_AREA] * cell_m * cell_m < cfg.min_area_m2:
+                continue
+            # the plume_smooth_m average widens a sharp edge by up to half a window: the rim whose
+            # own (3 x 3 cell) excess is below k is trimmed off
+            m = (lab == i) & (fine > cfg.k_sigma)
+            if m.sum() * cell_m * cell_m < cfg.min_area_m2:
+                continue
+            bank = float(dist[m].min())
+            if bank > cfg.bank_m:
+                continue
+            rr, cc = np.nonzero(m)
+            k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
+            raw = sgn * (values[m].astype(np.float64) - level)
+            found.append({"mask": m, "sign": "warm" if sgn > 0 else "cold", "n_cells": int(m.sum()),
+                          "area_m2": float(m.sum() * cell_m * cell_m),
+                          "contrast": float(sgn * raw.mean()), "peak": float(sgn * np.percentile(raw, 95)),
+                          "excess_sigma": float(np.nanmean(ex[m])),
+                          "score": float(np.nansum(ex[m]) * cell_m * cell_m), "bank_m": bank,
+                          "cell": (int(rr[k]), int(cc[k])), "level": level, "spread": spread})
+    found.sort(key=lambda d: -d["score"])
+    found = found[:cfg.max_areas]
+    for k, d in enumerate(found, start=1):
+        labels[d.pop("mask")] = k
+    return labels, found
+
+
+def outline_cells(mask: np.ndarray) -> np.ndarray:
+    """(N, 2) (row, col) cell coordinates (corners at .0 / cell centres at +0.5 are the caller's
+    convention: here cell centres) of the outer contour of the mask's largest component,
+    simplified to within one cell."""
+    import cv2
+
+    cs, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not cs:
+        return np.zeros((0, 2))
+    c = max(cs, key=cv2.contourArea)
+    c = cv2.approxPolyDP(c, 1.0, True).reshape(-1, 2)
+    return np.c_[c[:, 1], c[:, 0]].astype(float)
+
+
+def frames_seen(cells: np.ndarray, samples: list[FrameSamples], winner: np.ndarray,
+                min_share: float = 0.05) -> tuple[list[tuple[int, float]], int]:
+    """Frames that see at least min_share of the cells (flat indices), with their share, most first;
+    and the frame that wins most of the cells in the mosaic (-1 if none)."""
+    cells = np.unique(np.asarray(cells, np.int64))
+    out = []
+    for i, s in enumerate(samples):
+        if not len(s.idx) or not len(cells):
+            continue
+        share = float(np.isin(cells, s.idx, assume_unique=True).mean())
+        if share >= min_share:
+            out.append((i, share))
+    out.sort(key=lambda t: -t[1])
+    w = winner.ravel()[cells]
+    w = w[w >= 0]
+    best = int(np.bincount(w).argmax()) if len(w) else -1
+    return out, best
+
+
+def plume_chip(values: np.ndarray, labels: np.ndarray, k: int, px: int = 192, margin: float = 0.5) -> np.ndarray | None:
+    """(px, px', 3) uint8 BGR chip of plume k on the working mosaic: inferno over the crop's
+    1st..99th percentile (dark = cold), the plume's outline in cyan, unseen cells grey."""
+    import cv2
+
+    rr, cc = np.nonzero(labels == k)
+    if not len(rr):
+        return None
+    h, w = rr.max() - rr.min() + 1, cc.max() - cc.min() + 1
+    m = int(round(margin * max(h, w)))
+    r0, r1 = max(rr.min() - m, 0), min(rr.max() + m + 1, values.shape[0])
+    c0, c1 = max(cc.min() - m, 0), min(cc.max() + m + 1, values.shape[1])
+    v = values[r0:r1, c0:c1]
+    fin = np.isfinite(v)
+    if not fin.any():
+        return None
+    lo, hi = np.percentile(v[fin], [1.0, 99.0])
+    g = np.clip((np.nan_to_num(v, nan=lo) - lo) / max(hi - lo, 1e-6) * 255, 0, 255).astype(np.uint8)
+    img = cv2.applyColorMap(g, cv2.COLORMAP_INFERNO)
+    img[~fin] = (200, 200, 200)
+    s = px / float(max(img.shape[:2]))
+    img = cv2.resize(img, (max(1, int(round(img.shape[1] * s))), max(1, int(round(img.shape[0] * s)))),
+                     interpolation=cv2.INTER_NEAREST if s > 1 else cv2.INTER_AREA)
+    msk = cv2.resize((labels[r0:r1, c0:c1] == k).astype(np.uint8), (img.shape[1], img.shape[0]),
+                     interpolation=cv2.INTER_NEAREST)
+    cs, _ = cv2.findContours(msk, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    cv2.drawContours(img, cs, -1, (255, 255, 0), 2, cv2.LINE_AA)
+    return img

@@ -1,0 +1,296 @@
+"""The flight-level water-plume detector (imaging/water_plume.py, stages/plume.py): synthetic
+mosaics with a water body and a plume at its bank; per-frame offset levelling; the export of the
+plume areas (GeoJSON / KML / report); and the stage on the 12-frame Devils River subset (real,
+non-radiometric; marked `shared`).
+
+Run as a script on a finished run folder to measure a run and draw the figure of docs/devils_river.md:
+    python tests/stages/test_plume_stage.py RUN_OUT [--figure docs/img/devils_plume.png]
+It prints the water_plume areas, their overlap with the heuristic plume region of
+benchmarks/devils_river_flight.py (classify_areas' rule, repeated in heuristic_plume below) and
+where the other plume areas lie."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from levee_inspect.imaging import water_plume as wp
+
+REPO = Path(__file__).resolve().parents[2]
+CELL = 0.1
+
+
+def _scene(plume: float = 0.0, seed: int = 0, shape=(300, 220), bank_col: int = 150, radius: int = 30):
+    """Land (textured, values 20 +- 3) west of col 40 and east of bank_col; a river of 10 +- 0.05
+    between; optionally a half disc of `plume` (+ warm / - cold) against the east bank."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    rows, cols = shape
+    land = 20 + cv2.GaussianBlur(rng.normal(0, 12, shape).astype(np.float32), (0, 0), 1.5)
+    v = land.copy()
+    water = np.zeros(shape, bool)
+    water[:, 40:bank_col] = True
+    v[water] = (10 + rng.normal(0, 0.05, water.sum())).astype(np.float32)
+    rr, cc = np.mgrid[:rows, :cols]
+    disc = water & ((rr - rows // 2) ** 2 + (cc - bank_col) ** 2 <= radius ** 2)
+    v[disc] += plume
+    v[:5] = np.nan  # an unseen strip, as at a mosaic's edge
+    return v.astype(np.float32), water, disc
+
+
+def test_warm_plume_at_the_bank_is_found_with_its_area_and_place():
+    cfg = wp.PlumeConfig()
+    v, water_true, disc = _scene(plume=1.0)
+    water, info = wp.water_from_thermal(v, CELL, cfg)
+    assert info["source"] == "thermal"
+    inter = (water & water_true).sum()
+    assert inter / water_true[5:].sum() > 0.95 and (water & ~water_true).sum() / water_true.sum() < 0.05
+    labels, found = wp.find_plumes(v, water, CELL, "warm", cfg)
+    assert len(found) == 1
+    p = found[0]
+    true_m2 = disc.sum() * CELL ** 2
+    assert abs(p["area_m2"] - true_m2) / true_m2 < 0.2, (p["area_m2"], true_m2)
+    rr, cc = np.nonzero(labels == 1)
+    tr, tc = np.nonzero(disc)
+    assert abs(rr.mean() - tr.mean()) < 3 and abs(cc.mean() - tc.mean()) < 3
+    assert p["sign"] == "warm" and p["bank_m"] <= cfg.bank_m
+    assert p["contrast"] == pytest.approx(1.0, abs=0.25) and p["level"] == pytest.approx(10.0, abs=0.05)
+    ring = wp.outline_cells(labels == 1)
+    assert len(ring) >= 4 and ring[:, 1].min() >= 40 - 1
+
+
+def test_uniform_water_gives_no_plume_and_the_wrong_sign_is_not_found():
+    cfg = wp.PlumeConfig()
+    v, _w, _d = _scene(plume=0.0, seed=1)
+    water, _ = wp.water_from_thermal(v, CELL, cfg)
+    assert water.sum() * CELL ** 2 > 200
+    for pol in ("warm", "cold", "both"):
+        assert wp.find_plumes(v, water, CELL, pol, cfg)[1] == []
+    v, _w, _d = _scene(plume=1.0, seed=2)
+    water, _ = wp.water_from_thermal(v, CELL, cfg)
+    assert wp.find_plumes(v, water, CELL, "cold", cfg)[1] == []
+
+
+def test_cold_polarity_finds_a_cold_plume_and_both_finds_it_too():
+    cfg = wp.PlumeConfig()
+    v, _w, disc = _scene(plume=-0.8, seed=3)
+    water, _ = wp.water_from_thermal(v, CELL, cfg)
+    labels, found = wp.find_plumes(v, water, CELL, "cold", cfg)
+    assert len(found) == 1 and found[0]["sign"] == "cold" and found[0]["contrast"] < -0.5
+    true_m2 = disc.sum() * CELL ** 2
+    assert abs(found[0]["area_m2"] - true_m2) / true_m2 < 0.2
+    assert wp.find_plumes(v, water, CELL, "warm", cfg)[1] == []
+    assert [d["sign"] for d in wp.find_plumes(v, water, CELL, "both", cfg)[1]] == ["cold"]
+
+
+def test_a_plume_away_from_the_bank_or_too_small_is_not_reported():
+    cfg = wp.PlumeConfig()
+    v, water, _d = _scene(plume=0.0, seed=4)
+    rr, cc = np.mgrid[: v.shape[0], : v.shape[1]]
+    mid = (rr - 150) ** 2 + (cc - 95) ** 2 <= 25 ** 2  # mid-river, 3.5 m from either bank
+    small = (rr - 60) ** 2 + (cc - 149) ** 2 <= 8 ** 2  # at the bank, 2 m2 < min_area_m2
+    v = v.copy()
+    v[mid | small] += 1.0
+    found = wp.find_plumes(v, water, CELL, "warm", cfg)[1]
+    assert found == []
+    found = wp.find_plumes(v, water, CELL, "warm", cfg.model_copy(update={"bank_m": 5.0}))[1]
+    assert len(found) == 1 and found[0]["area_m2"] > 15
+
+
+def test_levelling_recovers_per_frame_offsets():
+    rng = np.random.default_rng(5)
+    field = rng.normal(0, 1, 4000).astype(np.float32)
+    true = rng.normal(0, 8, 10)
+    true -= true.mean()
+    samples = []
+    for i in range(10):
+        idx = np.arange(i * 300, i * 300 + 1000)  # 70 % overlap with the next frame
+        val = field[idx] + true[i] + rng.normal(0, 0.2, idx.size)
+        samples.append(wp.FrameSamples(idx, val.astype(np.float32), np.zeros(idx.size, np.float32)))
+    off, info = wp.level_offsets(samples)
+    assert info["pairs"] >= 9
+    np.testing.assert_allclose(off, true, atol=0.1)
+    grid = wp.work_grid((0, 0, 400 * CELL, 10 * CELL), CELL)
+    vals, win = wp.compose(grid, samples, off)
+    seen = np.isfinite(vals.ravel())
+    assert np.abs(vals.ravel()[seen] - field[: seen.size][seen]).max() < 1.0
+
+
+def test_export_writes_plumes_as_their_own_kind(tmp_path):
+    """plumes.json -> HazardArea records of kind water_plume, ranked P1.. after the spots, in the
+    GeoJSON, the KML and the report; relative flights never say deg C."""
+    from levee_inspect.io.artifacts import plume as plume_art
+    from levee_inspect.io.hazards import HazardArea
+    from levee_inspect.io.outputs import write_outputs
+    from levee_inspect.stages.export import Export, ExportConfig
+
+    v, water, _d = _scene(plume=30.0, seed=6)
+    labels, found = wp.find_plumes(v, water, CELL, "warm", wp.PlumeConfig())
+    ring = [[-100.99, 29.9], [-100.9899, 29.9], [-100.9899, 29.9001], [-100.99, 29.9]]
+    rec = {"units": "relative", "polarity": "warm", "enabled": True, "water": {"source": "thermal", "water_m2": 300.0},
+           "areas": [{"rank": 1, "area_id": "plume_01", "kind": "water_plume", "sign": "warm", "center_w": [1.0, 2.0, 3.0],
+                      "lon_deg": -100.98995, "lat_deg": 29.90005, "outline_lonlat": ring, "area_m2": found[0]["area_m2"],
+                      "contrast": found[0]["contrast"], "peak_contrast": found[0]["peak"], "level": found[0]["level"],
+                      "spread": found[0]["spread"], "excess_sigma": found[0]["excess_sigma"], "score": found[0]["score"],
+                      "bank_m": 0.1, "frames": ["f1", "f2"], "frame_shares": [1.0, 0.4], "best_frame": "f1",
+                      "water_source": "thermal", "urgency": "medium"}]}
+    plume_art.write_plumes(tmp_path, rec, v, water, labels)
+    plumes = Export(ExportConfig())._plume_areas(tmp_path, {"crs": "EPSG:32614"})
+    assert len(plumes) == 1 and plumes[0].extra["kind"] == "water_plume" and plumes[0].chips["thermal"].ndim == 3
+    spot = HazardArea(rank=1, area_id="7", lon_deg=-100.9898, lat_deg=29.9002, area_m2=0.1, urgency="high", crs="EPSG:32614")
+    out = write_outputs([plumes[0], spot], tmp_path / "out", "t")
+    feats = json.loads(out["geojson"].read_text())["features"]
+    assert [f["properties"].get("extra", {}).get("kind") for f in feats] == [None, "water_plume"]
+    pp = feats[1]["properties"]
+    assert pp["rank"] == 1 and pp["class_hint"] == "water_plume" and pp["frames"] == ["f1", "f2"]
+    ex = pp["extra"]
+    assert ex["water_source"] == "thermal" and ex["sign"] == "warm" and ex["contrast"] == pytest.approx(pp["delta_t_c"])
+    assert "relative" in ex["contrast_units"] and "not deg C" in ex["units"] and "seen in 2 frames" in ex["evidence"]
+    kml = out["kml"].read_text()
+    assert "Water plume P1" in kml and "<Data name=\"kind\">" in kml
+    html = out["report"].read_text()
+    assert 'id="plume-1"' in html and 'id="area-1"' in html and "Water plumes" in html
+    assert "deg C against" not in html
+
+
+# --------------------------------------------------------------------- the Devils River subset
+
+
+def _builder():
+    spec = importlib.util.spec_from_file_location("devils_river_flight", REPO / "benchmarks" / "devils_river_flight.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def heuristic_plume(a: np.ndarray, res: float) -> np.ndarray:
+    """The plume region of benchmarks/devils_river_flight.py classify_areas (its stated rule, on
+    the run's thermal_ortho.tif): water = the largest smooth region (0.5 m local std below the
+    35th percentile, opened / closed), plume = water whose 1.5 m mean is above the water's 40th
+    percentile + 0.35 x its p90 - p10, opened over 1.5 m."""
+    import cv2
+
+    fin = np.isfinite(a)
+    b = np.where(fin, a, np.nanmedian(a)).astype(np.float32)
+    k = int(round(0.5 / res)) | 1
+    m = cv2.blur(b, (k, k))
+    sd = np.sqrt(np.maximum(cv2.blur(b * b, (k, k)) - m * m, 0))
+    water = ((sd < np.percentile(sd[fin], 35)) & fin).astype(np.uint8)
+    water = cv2.morphologyEx(water, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+    water = cv2.morphologyEx(water, cv2.MORPH_CLOSE, np.ones((3 * k, 3 * k), np.uint8))
+    _, lab, st, _ = cv2.connectedComponentsWithStats(water)
+    water = lab == 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    wv = a[water]
+    thr = np.percentile(wv, 40) + 0.35 * (np.percentile(wv, 90) - np.percentile(wv, 10))
+    plume = (water & (cv2.blur(b, (3 * k, 3 * k)) > thr)).astype(np.uint8)
+    return cv2.morphologyEx(plume, cv2.MORPH_OPEN, np.ones((3 * k, 3 * k), np.uint8)).astype(bool)
+
+
+def measure(run_out: Path, plume_entry: Path | None = None, figure: Path | None = None) -> dict:
+    """Overlap of the run's water_plume areas (hazards.geojson outlines, or plumes.json of a plume
+    cache entry) with the heuristic plume region, on the ortho mosaic's grid."""
+    import cv2
+    import rasterio
+    from pyproj import CRS, Transformer
+
+    with rasterio.open(run_out / "thermal_ortho.tif") as ds:
+        a = ds.read(1).astype(np.float32)
+        tr, crs = ds.transform, ds.crs.to_wkt()
+    res = tr.a
+    heur = heuristic_plume(a, res)
+    if plume_entry is not None:
+        polys = [(p["rank"], np.asarray(p["outline_w"]), p) for p in json.loads((plume_entry / "plumes.json").read_text())["areas"]]
+    else:
+        to_w = Transformer.from_crs(CRS.from_epsg(4326), CRS.from_wkt(crs), always_xy=True)
+        feats = json.loads((run_out / "hazards.geojson").read_text())["features"]
+        polys = []
+        for f in feats:
+            if (f["properties"].get("extra") or {}).get("kind") != "water_plume":
+                continue
+            ll = np.asarray(f["geometry"]["coordinates"][0])
+            props = dict(f["properties"], contrast=f["properties"]["extra"]["contrast"])
+            polys.append((props["rank"], np.c_[to_w.transform(ll[:, 0], ll[:, 1])], props))
+    inv = ~tr
+    out = {"heuristic_plume_m2": float(heur.sum() * res * res), "areas": []}
+    union = np.zeros(a.shape, np.uint8)
+    for rank, xy, props in polys:
+        px = np.array([inv * (x, y) for x, y in xy], np.float64)
+        m = np.zeros(a.shape, np.uint8)
+        cv2.fillPoly(m, [np.round(px).astype(np.int32)], 1)
+        union |= m
+        ov = float((m.astype(bool) & heur).sum() * res * res)
+        am = float(m.sum() * res * res)
+        out["areas"].append({"rank": rank, "area_m2": props.get("area_m2"), "outline_m2": am, "overlap_m2": ov,
+                             "overlap_pct_of_area": 100 * ov / max(am, 1e-9), "contrast": props.get("contrast"),
+                             "frames": len(props.get("frames", []))})
+    ov = float((union.astype(bool) & heur).sum() * res * res)
+    out.update(overlap_m2=ov, overlap_pct_of_heuristic=100 * ov / max(out["heuristic_plume_m2"], 1e-9),
+               overlap_pct_of_areas=100 * ov / max(float(union.sum() * res * res), 1e-9),
+               areas_overlapping=sum(x["overlap_m2"] > 0 for x in out["areas"]),
+               areas_elsewhere=[x["rank"] for x in out["areas"] if x["overlap_m2"] == 0])
+    if figure is not None:
+        fin = np.isfinite(a)
+        lo, hi = np.percentile(a[fin], [1, 99.5])
+        g = np.clip((np.nan_to_num(a, nan=lo) - lo) / (hi - lo) * 255, 0, 255).astype(np.uint8)
+        vis = cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)
+        vis[~fin] = (90, 90, 90)
+        hh = heur & ~union.astype(bool)
+        vis[hh] = (0.55 * vis[hh] + [0, 60, 130]).astype(np.uint8)  # orange tint: the heuristic only
+        cs, _ = cv2.findContours(heur.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(vis, cs, -1, (0, 140, 255), 3)
+        for rank, xy, _p in polys:
+            px = np.round(np.array([inv * (x, y) for x, y in xy])).astype(np.int32)
+            cv2.polylines(vis, [px], True, (255, 255, 0), 5, cv2.LINE_AA)
+            c = px.mean(axis=0).astype(int)
+            cv2.putText(vis, f"P{rank}", (int(c[0]) + 30, int(c[1])), cv2.FONT_HERSHEY_SIMPLEX, 3.0, (0, 0, 0), 12)
+            cv2.putText(vis, f"P{rank}", (int(c[0]) + 30, int(c[1])), cv2.FONT_HERSHEY_SIMPLEX, 3.0, (255, 255, 0), 5)
+        sc = 1400 / max(vis.shape[:2])
+        cv2.imwrite(str(figure), cv2.resize(vis, None, fx=sc, fy=sc, interpolation=cv2.INTER_AREA))
+    return out
+
+
+@pytest.mark.shared
+def test_devils_river_subset_plume_comes_out_at_the_east_bank(tmp_path):
+    """12 real frames (20-31) with the plume in view: thermal-only, relative counts, winter config
+    and the flat water surface of docs/devils_river.md; the plume stage finds a warm water_plume at
+    the bank, over the heuristic plume region, and writes no deg C."""
+    dv = _builder()
+    if not (dv.dataset_dir() / "devils_cameras.txt").is_file():
+        pytest.skip(f"shared dataset absent: {dv.dataset_dir()}")
+    flight = tmp_path / "flight"
+    dv.build(flight, n_frames=12, first=20)
+    out = tmp_path / "o"
+    r = subprocess.run([sys.executable, "-m", "levee_inspect.cli", "run", str(flight), "-c", str(REPO / "configs" / "base.yaml"),
+                        "-c", str(REPO / "configs" / "winter.yaml"), "--set", "lidar.flat_ground_h_m=300",
+                        "--until", "plume", "--out", str(out), "--cache-dir", str(tmp_path / "cache"), "--no-progress",
+                        "--executor", "serial"], capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rec = json.loads((out / "run.json").read_text())["plume"]
+    assert rec["units"] == "relative" and rec["polarity"] == "warm" and rec["water"]["source"] == "thermal"
+    assert rec["levelling"]["pairs"] >= 11 and rec["water"]["water_m2"] > 150
+    areas = rec["areas"]
+    assert 1 <= len(areas) <= 2
+    top = areas[0]
+    assert top["sign"] == "warm" and top["area_m2"] >= 10 and top["bank_m"] <= 1.0 and top["contrast"] > 0
+    entry = next(p.parent for p in (tmp_path / "cache" / "objects" / "plume").rglob("plumes.json"))
+    m = measure(out, entry)
+    assert m["areas"][0]["overlap_pct_of_area"] > 50, m
+    assert "deg C" not in json.dumps(rec)
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description="measure a run's water_plume areas against the heuristic plume")
+    ap.add_argument("run_out", type=Path)
+    ap.add_argument("--entry", type=Path, default=None, help="a plume cache entry (plumes.json) instead of the GeoJSON")
+    ap.add_argument("--figure", type=Path, default=None)
+    a = ap.parse_args()
+    print(json.dumps(measure(a.run_out, a.entry, a.figure), indent=1))
