@@ -100,6 +100,14 @@ def _flight_info(path: Path) -> dict:
     from levee_inspect.io.pos import Trajectory
 
     fl = load_flight(path)
+    from levee_inspect.io.dji_flight import build_dji_frame_table, is_dji_layout
+
+    if is_dji_layout(fl):  # poses from the photos' DJI XMP (docs/ingest.md, DJI M3T flight folder)
+        rows, skipped, meta = build_dji_frame_table(fl)
+        out = {"path": str(path), "kind": "flight", "rig": fl.rig.get("name"), "crs": fl.crs.to_string(),
+               "thermal_format": fl.thermal_format, **pairing_summary(fl, rows, skipped),
+               "dji": {k: v for k, v in meta.items() if k != "trajectory_xy"}, "skipped": skipped[:50]}
+        return out
     traj = Trajectory.from_csv(fl.pos_path, fl.crs)
     trig = read_triggers(fl.triggers_path)
     rows, skipped = build_frame_table(fl, traj, trig)

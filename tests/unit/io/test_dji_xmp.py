@@ -417,3 +417,13 @@ def test_the_simulators_tags_are_the_real_m3t_tags():
     real = set(_exiftool_dump(SAMPLES / "M3T" / "DJI_0001_R.txt"))
     ours = dx.xmp_tags_for(22.7, 114.9, 94.0, 87.0, (0, -90, 10), (0, 0, 10), (0, 0, 0), T0, "InfraredCamera")
     assert set(ours) <= real, set(ours) - real
+
+
+def test_info_describes_a_dji_folder(tmp_path):
+    from levee_inspect.commands.info import describe
+
+    root = _flight(tmp_path)
+    _shots(root)
+    d = describe(root)
+    assert d["kind"] == "flight", d
+    assert d["n_pairs"] == 3 and d["dji"]["layout"] == "dji_xmp" and d["dji"]["takeoff_h_m"] == pytest.approx(20.0)
