@@ -40,8 +40,9 @@ Rule (defaults in PlumeConfig):
      surface is a DEM; else the thermal rule: local std over smooth_window_m below smooth_ratio x
      the median local std of the covered mosaic, closed over close_m, components of at least
      min_water_m2.
-  4. Plume: the water's level and spread are its median and 1.4826 x MAD; the water values are
-     averaged over plume_smooth_m (water cells only); a plume is a connected set of water cells
+  4. Plume: the water's level is its local median (background_m window, water_background) and
+     its spread 1.4826 x the MAD of the water about it; the water values are averaged over
+     plume_smooth_m (water cells only); a plume is a connected set of water cells
      whose averaged excess (warm: value - level, cold: level - value) is above k_sigma x spread
      (and whose own 3 x 3 cell excess is too: the average's blur does not widen the outline),
      of at least min_area_m2, reaching within bank_m of the bank (covered land next to the water:
@@ -79,6 +80,8 @@ class PlumeConfig(StageConfig):
     smooth_ratio: float = Field(0.35, gt=0, le=1, description="thermal water: local std below this x its median")
     close_m: float = Field(1.0, ge=0, description="water mask: closing (fills the plume's wisps and seams)")
     min_water_m2: float = Field(50.0, ge=0, description="water mask: smallest water body kept")
+    background_m: float = Field(20.0, ge=0, description="plume: the water's level is its median over this window "
+                                                        "(m; 0: one level for the whole water body)")
     plume_smooth_m: float = Field(1.0, gt=0, description="plume: mean of the water values over this window")
     k_sigma: float = Field(3.0, gt=0, description="plume: excess over the water level above k_sigma x its spread")
     min_area_m2: float = Field(5.0, gt=0, description="plume: smallest area")
@@ -269,6 +272,54 @@ def water_from_lidar(water_cells: np.ndarray, covered: np.ndarray, cell_m: float
     return water, {"source": "lidar", "water_m2": float(water.sum() * cell_m * cell_m)}
 
 
+def water_background(values: np.ndarray, water: np.ndarray, cell_m: float, window_m: float,
+                     block_m: float = 2.0) -> np.ndarray:
+    """The water's local level: the median of the water cells in block_m blocks, then the median of
+    those over window_m (blocks with under 10 % water left out; gaps filled from the nearest
+    block), bilinear back onto the grid. Follows slow gradients along a river (and what levelling
+    leaves of the frames' drift) while a plume narrower than window_m stays above it."""
+    import cv2
+    from scipy.ndimage import distance_transform_edt, generic_filter
+
+    b = max(1, int(round(block_m / cell_m)))
+    rows, cols = values.shape
+    nr, nc = -(-rows // b), -(-cols // b)
+    pad = np.full((nr * b, nc * b), np.nan, np.float32)
+    pad[:rows, :cols] = np.where(water, values, np.nan)
+    blocks = pad.reshape(nr, b, nc, b).transpose(0, 2, 1, 3).reshape(nr, nc, b * b)
+    share = np.isfinite(blocks).mean(axis=2)
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med = np.where(share >= 0.1, np.nanmedian(blocks, axis=2), np.nan)
+            k = _odd(window_m / (b * cell_m))
+            med = generic_filter(med, np.nanmedian, size=k, mode="nearest")
+    bad = ~np.isfinite(med)
+    if bad.all():
+        return np.full(values.shape, float(np.nanmedian(np.where(water, values, np.nan))), np.float32)
+    if bad.any():
+        idx = distance_transform_edt(bad, return_distances=False, return_indices=True)
+        med = med[tuple(idx)]
+    up = cv2.resize(med.astype(np.float32), (nc * b, nr * b), interpolation=cv2.INTER_LINEAR)
+    return up[:rows, :cols]
+
+
+def water_stats(values: np.ndarray, water: np.ndarray, cell_m: float, cfg: PlumeConfig):
+    """(deviation from the water's level (rows, cols), the local level or None, the water's median,
+    its spread = 1.4826 x the MAD of the water's deviations)."""
+    wv = values[water].astype(np.float64)
+    level = float(np.median(wv))
+    bg = water_background(values, water, cell_m, cfg.background_m) if cfg.background_m > 0 else None
+    dev = values - bg if bg is not None else values - level
+    dw = dev[water].astype(np.float64)
+    spread = float(1.4826 * np.median(np.abs(dw - np.median(dw))))
+    if spread <= 0:
+        spread = float(np.std(dw)) or 1e-6
+    return dev, bg, level, spread
+
+
 def find_plumes(values: np.ndarray, water: np.ndarray, cell_m: float, polarity: str,
                 cfg: PlumeConfig) -> tuple[np.ndarray, list[dict]]:
     """Label image (0 = none, k = the k-th plume by score) and per plume: sign, area_m2, n_cells,
@@ -283,13 +334,9 @@ def find_plumes(values: np.ndarray, water: np.ndarray, cell_m: float, polarity: 
     labels = np.zeros(values.shape, np.int32)
     if water.sum() < 10:
         return labels, []
-    wv = values[water].astype(np.float64)
-    level = float(np.median(wv))
-    spread = float(1.4826 * np.median(np.abs(wv - level)))
-    if spread <= 0:
-        spread = float(np.std(wv)) or 1e-6
-    sm = _mean_nan(values, water, _odd(cfg.plume_smooth_m / cell_m))
-    fine_v = _mean_nan(values, water, 3)
+    dev, bg, level, spread = water_stats(values, water, cell_m, cfg)
+    sm = _mean_nan(dev, water, _odd(cfg.plume_smooth_m / cell_m))
+    fine_v = _mean_nan(dev, water, 3)
     land = fin & ~water
     # distance (m) of every cell to the nearest land cell (the bank); no land -> infinite
     if land.any():
@@ -300,8 +347,8 @@ def find_plumes(values: np.ndarray, water: np.ndarray, cell_m: float, polarity: 
     found = []
     for sgn in signs:
         with np.errstate(invalid="ignore"):
-            ex = sgn * (sm - level) / spread
-            fine = sgn * (fine_v - level) / spread
+            ex = sgn * sm / spread
+            fine = sgn * fine_v / spread
             cand = (water & (ex > cfg.k_sigma)).astype(np.uint8)
         n, lab, st, cen = cv2.connectedComponentsWithStats(cand, connectivity=8)
         for i in range(1, n):
@@ -317,13 +364,14 @@ def find_plumes(values: np.ndarray, water: np.ndarray, cell_m: float, polarity: 
                 continue
             rr, cc = np.nonzero(m)
             k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
-            raw = sgn * (values[m].astype(np.float64) - level)
+            raw = sgn * dev[m].astype(np.float64)
             found.append({"mask": m, "sign": "warm" if sgn > 0 else "cold", "n_cells": int(m.sum()),
                           "area_m2": float(m.sum() * cell_m * cell_m),
                           "contrast": float(sgn * raw.mean()), "peak": float(sgn * np.percentile(raw, 95)),
                           "excess_sigma": float(np.nanmean(ex[m])),
                           "score": float(np.nansum(ex[m]) * cell_m * cell_m), "bank_m": bank,
-                          "cell": (int(rr[k]), int(cc[k])), "level": level, "spread": spread})
+                          "cell": (int(rr[k]), int(cc[k])),
+                          "level": float(np.mean(bg[m])) if bg is not None else level, "spread": spread})
     found.sort(key=lambda d: -d["score"])
     found = found[:cfg.max_areas]
     for k, d in enumerate(found, start=1):

@@ -104,9 +104,9 @@ class Plume(FlightStage):
                 "frames": [stems[i] for i, _s in seen], "frame_shares": [round(s, 3) for _i, s in seen],
                 "best_frame": stems[best] if best >= 0 else "", "water_source": winfo["source"],
                 "urgency": "high" if d["area_m2"] >= c.high_area_m2 else "medium"})
-        wv = values[water]
-        winfo.update(level=float(np.median(wv)) if wv.size else None,
-                     spread=float(1.4826 * np.median(np.abs(wv - np.median(wv)))) if wv.size else None)
+        if (water & covered).sum() >= 10:
+            _d, _b, lvl, spr = wp.water_stats(values, water & covered, grid.cell_m, c)
+            winfo.update(level_median=lvl, spread=spr, level="local median over plume.background_m")
         record.update(water=winfo, levelling=lev_info, grid=grid.to_dict(), areas=areas, frames_used=len(stems),
                       thresholds={"k_sigma": c.k_sigma, "min_area_m2": c.min_area_m2, "bank_m": c.bank_m})
         plume_art.write_plumes(out_dir, record, values, water, labels)
@@ -140,14 +140,21 @@ class Plume(FlightStage):
 
         g = rasters["dsm_m"]
         src = c.water_source
+        tried = []
         if src in ("auto", "lidar") and surface == "lidar":
             wl = water_raster(rasters, c.lidar_window_m, c.lidar_ratio).astype(np.float32)
             on = resample_to_grid(Raster(wl, g.x0, g.y0, g.cell_m, g.crs), grid, "nearest") > 0.5
             water, info = wp.water_from_lidar(on, covered, grid.cell_m, c)
             if water.any() or src == "lidar":
                 return water, info
+            tried.append(f"lidar: {float((on & covered).sum()) * grid.cell_m ** 2:.1f} m2 of LiDAR water cells in "
+                         f"view, no body of {c.min_water_m2:g} m2")
         if src in ("auto", "dem") and surface == "dem":
             water, info = wp.water_from_dem(z, values, grid.cell_m, c)
             if water.any() or src == "dem":
                 return water, info
-        return wp.water_from_thermal(values, grid.cell_m, c)
+            tried.append("dem: no low area")
+        water, info = wp.water_from_thermal(values, grid.cell_m, c)
+        if tried:
+            info["tried_first"] = tried
+        return water, info

@@ -113,7 +113,7 @@ def test_library_shared_by_several_stages(scratch):
         assert set(misses) == {"lidar"}, misses  # the rest: "upstream will rerun"
         rec = _run(scratch, "rasters")
         reran = {s for s, c in _cached(rec).items() if c != "hit"}
-        assert reran == {"lidar", "extrinsics", "polarity", "align", "locate", "ortho", "export"}, _cached(rec)
+        assert reran == {"lidar", "extrinsics", "polarity", "align", "locate", "ortho", "plume", "export"}, _cached(rec)
     finally:
         mod.write_bytes(old)
 

@@ -252,7 +252,21 @@ def measure(run_out: Path, plume_entry: Path | None = None, figure: Path | None 
             cv2.putText(vis, f"P{rank}", (int(c[0]) + 30, int(c[1])), cv2.FONT_HERSHEY_SIMPLEX, 3.0, (0, 0, 0), 12)
             cv2.putText(vis, f"P{rank}", (int(c[0]) + 30, int(c[1])), cv2.FONT_HERSHEY_SIMPLEX, 3.0, (255, 255, 0), 5)
         sc = 1400 / max(vis.shape[:2])
-        cv2.imwrite(str(figure), cv2.resize(vis, None, fx=sc, fy=sc, interpolation=cv2.INTER_AREA))
+        vis = cv2.resize(vis, None, fx=sc, fy=sc, interpolation=cv2.INTER_AREA)
+        if plume_entry is not None and (plume_entry / "plume_grid.npz").exists():
+            # right: the plume stage's levelled working mosaic, water mask blue, plumes orange
+            with np.load(plume_entry / "plume_grid.npz") as z:
+                v, w, lab = z["values"], z["water"], z["labels"]
+            f2 = np.isfinite(v)
+            lo, hi = np.percentile(v[f2], [1, 99.5])
+            g2 = np.clip((np.nan_to_num(v, nan=lo) - lo) / (hi - lo) * 255, 0, 255).astype(np.uint8)
+            p2 = cv2.cvtColor(g2, cv2.COLOR_GRAY2BGR)
+            p2[~f2] = (90, 90, 90)
+            p2[w & (lab == 0)] = (0.55 * p2[w & (lab == 0)] + [110, 45, 0]).astype(np.uint8)
+            p2[lab > 0] = (0.45 * p2[lab > 0] + [0, 90, 150]).astype(np.uint8)
+            p2 = cv2.resize(p2, (vis.shape[1], vis.shape[0]), interpolation=cv2.INTER_AREA)
+            vis = np.hstack([vis, np.full((vis.shape[0], 12, 3), 255, np.uint8), p2])
+        cv2.imwrite(str(figure), vis)
     return out
 
 
