@@ -18,9 +18,11 @@ import yaml
 REPO = Path(__file__).resolve().parents[2]
 WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim.pt"
 
-# the tiny e2e scene (tests/e2e/tiny_scene.yaml) flown as an M3T: 20 m (thermal GSD 2.6 cm, the
-# shipped DNA-Net's), RGB at 0.35 of the 12 MP wide camera, the factory thermal/wide misalignment small
-DJI_SCENE = {"altitude_m": 20.0, "rgb_scale": 0.35, "extrinsic_yaw_deg": 0.3, "extrinsic_offset_px": [2.0, -1.0]}
+# the tiny e2e scene (tests/e2e/tiny_scene.yaml, seed 11) flown as an M3T: 20 m (thermal GSD 2.6 cm, the
+# shipped DNA-Net's), RGB at 0.35 of the 12 MP wide camera, a small factory thermal/wide misalignment,
+# and 10 hazards instead of 4 (the M3T's 17 m swath at 20 m sees 6 of them; with 4, only 2)
+DJI_SCENE = {"altitude_m": 20.0, "rgb_scale": 0.35, "extrinsic_yaw_deg": 0.3, "extrinsic_offset_px": [2.0, -1.0],
+             "n_hazards": 10}
 
 
 def li(*args):
@@ -36,7 +38,7 @@ def m3t_flight(tmp_path_factory):
     base = yaml.safe_load((Path(__file__).with_name("tiny_scene.yaml")).read_text())
     cfg = scene_from_dict({**base, **DJI_SCENE})
     flight = tmp_path_factory.mktemp("m3t") / "flight"
-    info = write_dji_flight(cfg, flight, agc="flight")
+    info = write_dji_flight(cfg, flight, agc="frame")  # DJI's default look: per-frame AGC
     assert info["thermal_frames"] >= 5
     return flight
 
@@ -95,8 +97,13 @@ def test_xmp_poses_are_the_simulators_true_poses(m3t_flight):
     assert meta["takeoff_h_m"] == pytest.approx(float(t0["abs_alt_m"]) - float(t0["rel_alt_m"]), abs=1e-3)
 
 
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("m3t_cache")  # shared: the second run reuses the frame stages
+
+
 @pytest.mark.slow
-def test_pipeline_finds_the_hazards_in_view_on_a_dem(m3t_flight, tmp_path):
+def test_pipeline_finds_the_hazards_in_view_on_a_dem(m3t_flight, tmp_path, cache_dir):
     if not WEIGHTS.is_file():
         pytest.skip("shipped DNA-Net weights missing")
     sys.path.insert(0, str(Path(__file__).parent))
@@ -105,7 +112,7 @@ def test_pipeline_finds_the_hazards_in_view_on_a_dem(m3t_flight, tmp_path):
     dem = write_truth_dem(m3t_flight, tmp_path / "dem.tif")
     out = tmp_path / "o"
     r = li("run", m3t_flight, "-c", REPO / "configs" / "base.yaml", "--dem", dem, "--out", out,
-           "--cache-dir", tmp_path / "c", "--no-progress")
+           "--cache-dir", cache_dir, "--no-progress")
     assert r.returncode == 0, r.stderr[-2000:]
     rec = json.loads((out / "run.json").read_text())
     assert rec["ingest"]["layout"] == "dji_xmp" and rec["ingest"]["n_pairs"] == len(_truth_rows(m3t_flight))
@@ -113,5 +120,30 @@ def test_pipeline_finds_the_hazards_in_view_on_a_dem(m3t_flight, tmp_path):
     assert rec["lidar"]["surface"] == "dem" and rec["rank"]["evidence"].startswith("thermal only")
     assert rec["rank"]["units"] == "relative"
     ev = json.loads(li("evaluate", out, "--truth", m3t_flight / "truth", "--json").stdout.strip().splitlines()[-1])
+    assert ev["n_truth_hazards"] >= 5, ev  # hazards in view
     assert ev["recall"] >= 0.75, ev
-    assert ev["geo_err_median_m"] <= 2.0, ev
+    # located where they are: the median area point on its hazard's polygon, within 1 m of its centroid,
+    # 95 % within 3 m of it (hazards are up to a few metres across)
+    assert ev["geo_err_to_polygon_median_m"] <= 0.05, ev
+    assert ev["geo_err_median_m"] <= 1.0 and ev["geo_err_p95_m"] <= 3.0, ev
+
+
+@pytest.mark.slow
+def test_pipeline_without_a_dem_uses_flat_ground_at_the_xmp_takeoff_height(m3t_flight, tmp_path, cache_dir):
+    """The M3T user without LiDAR or DEM: flat ground at AbsoluteAltitude - RelativeAltitude (here the
+    levee toe, which the flight line covers, is flat within a few decimetres)."""
+    if not WEIGHTS.is_file():
+        pytest.skip("shipped DNA-Net weights missing")
+    out = tmp_path / "o"
+    r = li("run", m3t_flight, "-c", REPO / "configs" / "base.yaml", "--out", out, "--cache-dir", cache_dir,
+           "--no-progress")
+    assert r.returncode == 0, r.stderr[-2000:]
+    rec = json.loads((out / "run.json").read_text())
+    t0 = next(iter(_truth_rows(m3t_flight).values()))
+    assert rec["lidar"]["surface"] == "flat"
+    assert rec["lidar"]["ground_h_m"] == pytest.approx(float(t0["abs_alt_m"]) - float(t0["rel_alt_m"]), abs=1e-3)
+    assert "take-off height" in rec["lidar"]["warning"]
+    ev = json.loads(li("evaluate", out, "--truth", m3t_flight / "truth", "--json").stdout.strip().splitlines()[-1])
+    assert ev["recall"] >= 0.75, ev
+    assert ev["geo_err_to_polygon_median_m"] <= 0.05, ev
+    assert ev["geo_err_median_m"] <= 1.0 and ev["geo_err_p95_m"] <= 3.0, ev
