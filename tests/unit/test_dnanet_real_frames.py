@@ -104,8 +104,16 @@ def test_segmenter_applies_the_segment_stage_rule(mod, tmp_path):
     cfg = SegmentConfig()
     assert (seg.threshold, seg.min_area_px) == (cfg.threshold, cfg.min_area_px)
     # probabilities come back at full size whatever input_scale
-    probs = seg.probs([np.zeros((64, 80), np.uint8), np.full((64, 80), 200, np.uint8)])
+    rng = np.random.default_rng(3)
+    imgs = [rng.integers(0, 256, (64, 80), dtype=np.uint8) for _ in range(2)]
+    probs = seg.probs(imgs)
     assert [q.shape for q in probs] == [(64, 80), (64, 80)]
+    # the same probabilities as the segment stage's SegmentRunner (BatchNorm folded there)
+    from levee_inspect.models.infer import SegmentRunner
+
+    ref = SegmentRunner(p, bf16=False).predict(imgs)
+    for q, r in zip(probs, ref, strict=True):
+        np.testing.assert_allclose(q, r, atol=1e-4)
     prob = np.zeros((32, 32), np.float32)
     prob[2:6, 2:6] = 0.9  # 16 px: kept
     prob[20, 20:23] = 0.9  # 3 px: under min_area_px (4), dropped
