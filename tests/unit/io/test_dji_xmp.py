@@ -346,7 +346,7 @@ def test_real_h20t_xmp_position_agrees_with_its_exif_gps():
 def test_real_dji_files_without_xmp_are_skipped_with_the_reason():
     """The sample repository's per-model files (M3T, M30T, M4T, H20T, ...) carry no XMP packet."""
     files = sorted(SAMPLES.glob("*/DJI_000*_R.[Jj][Pp][Gg]"))
-    assert len(files) >= 12
+    assert len(files) == 13
     for jpg in files:
         assert not dx.has_dji_pose(jpg)
         with pytest.raises(FrameSkip, match="no XMP metadata"):
