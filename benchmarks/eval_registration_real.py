@@ -49,6 +49,7 @@ WARP_SEED = 20261216
 WARP_RANGE = {"rot_deg": 6.0, "scale": 0.10, "shift_frac": 0.04, "persp": 0.012}
 MAX_SIDE = 640
 SUCCESS_PER_640 = 3.0
+XFEAT_WEIGHTS = None  # run --xfeat-weights: a fine-tuned XFeat state dict instead of the wheel's
 PRIOR_SEED = 17  # the rig-prior errors of the "prior" case (fixed with the case, before it was run)
 
 
@@ -169,7 +170,7 @@ def run_method(method: str, t, rw, mask, case: str, prior=None):
             register_xfeat_dense,
         )
 
-        be = get_xfeat_backend(matcher="lighterglue" if method == "xfeat_lg" else "mnn")
+        be = get_xfeat_backend(matcher="lighterglue" if method == "xfeat_lg" else "mnn", weights=XFEAT_WEIGHTS)
         if method == "xfeat_dense":  # no rig prior: dense's generic search and a second start at XFeat's fit
             res, x, start = register_xfeat_dense(t, rw, prior_H=None, backend=be, rgb_mask=mask)
             return res.H, {"model": res.model, "corr": res.corr, "accepted": res.accepted, "start": start,
@@ -205,12 +206,14 @@ def run(args) -> None:
         pass
     from levee_inspect.imaging import dense_registration as dr
 
+    global XFEAT_WEIGHTS
+    XFEAT_WEIGHTS = args.xfeat_weights
     if any(m.startswith("xfeat") for m in args.methods):  # load the weights before the clock starts
         from levee_inspect.imaging.xfeat_matcher import get_xfeat_backend
 
         for m in args.methods:
             if m.startswith("xfeat"):
-                get_xfeat_backend(matcher="lighterglue" if m == "xfeat_lg" else "mnn")
+                get_xfeat_backend(matcher="lighterglue" if m == "xfeat_lg" else "mnn", weights=XFEAT_WEIGHTS)
     warps = json.loads(WARPS.read_text())["pairs"]
     pairs = split_pairs(args.split)
     if args.limit:
@@ -524,6 +527,7 @@ def main(argv=None) -> int:
     rp.add_argument("--limit", type=int, default=0)
     rp.add_argument("--out", required=True)
     rp.add_argument("--resume", action="store_true", help="skip the records already in --out")
+    rp.add_argument("--xfeat-weights", default=None, help="xfeat methods: a fine-tuned state dict (default: the wheel's)")
     gp = sub.add_parser("gate", help="measure the acceptance gate on train pairs")
     gp.add_argument("--seed", type=int, default=5)
     gp.add_argument("--out", required=True)

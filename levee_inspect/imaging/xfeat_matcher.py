@@ -11,8 +11,8 @@ Public API
 xfeat_available() -> bool
 xfeat_weights_path(which="xfeat"|"lighterglue") -> Path        the wheel's weight file
 XFeatBackend(max_keypoints=2048, detection_threshold=0.05, polarity="both"|"as_is", matcher="mnn"|"lighterglue",
-             min_cossim=0.0, lg_min_conf=0.1)
-    FeatureBackend "xfeat": .detect_and_describe(gray uint8) -> (keypoints (N, 2) xy px, 64-D L2-normalised
+             min_cossim=0.0, lg_min_conf=0.1, weights=None)
+    FeatureBackend "xfeat" (weights: a state dict file of the same architecture; None: the wheel's): .detect_and_describe(gray uint8) -> (keypoints (N, 2) xy px, 64-D L2-normalised
     descriptors, scores); .match_pair(gray_t, gray_r) -> (pts_t (M, 2), pts_r (M, 2), stats) putative matches:
     mutual nearest neighbours in cosine similarity (or LighterGlue), for the thermal as given and, with
     polarity="both", for the inverted thermal too (the IR/visible contrast reversal); the set kept is the one
@@ -85,7 +85,8 @@ class XFeatBackend(FeatureBackend):
     binary = False
 
     def __init__(self, max_keypoints: int = 2048, detection_threshold: float = 0.05, polarity: str = "both",
-                 matcher: str = "mnn", min_cossim: float = 0.0, lg_min_conf: float = 0.1):
+                 matcher: str = "mnn", min_cossim: float = 0.0, lg_min_conf: float = 0.1,
+                 weights: str | Path | None = None):
         if polarity not in POLARITIES:
             raise ValueError(f"polarity must be one of {POLARITIES}")
         if matcher not in MATCHERS:
@@ -100,7 +101,9 @@ class XFeatBackend(FeatureBackend):
         self.matcher = matcher
         self.min_cossim = float(min_cossim)
         self.lg_min_conf = float(lg_min_conf)
-        self.weights = xfeat_weights_path("xfeat")
+        self.weights = Path(weights) if weights else xfeat_weights_path("xfeat")
+        if not self.weights.is_file():
+            raise InputError("XFeat weights not found", path=self.weights, hint="leave weights unset for the wheel's")
         state = torch.load(self.weights, map_location="cpu", weights_only=True)
         self.model = XFeat(weights=state, top_k=self.max_keypoints, detection_threshold=self.detection_threshold)
         self.model.dev = torch.device("cpu")
