@@ -19,8 +19,9 @@ import click
 @click.option("--epochs", type=int, default=None, help="Override training.epochs.")
 @click.option("--max-minutes", type=float, default=None, help="Override training.max_minutes (stop cleanly after it).")
 @click.option("--threads", type=int, default=None, help="Override training.threads.")
+@click.option("--until-epoch", type=int, default=None, help="Stop cleanly after this epoch (resumable; e.g. to anneal on a shorter cosine with --resume --epochs N).")
 @click.option("--no-progress", is_flag=True, help="No progress bars (logs only).")
-def command(data_dir, split, eval_split, val_data, test_split, config_path, out_dir, resume, epochs, max_minutes, threads, no_progress):
+def command(data_dir, split, eval_split, val_data, test_split, config_path, out_dir, resume, epochs, max_minutes, threads, until_epoch, no_progress):
     """Train DNA-Net: Soft-IoU, Adagrad, cosine lr; writes RUN_DIR/best.pt (chosen on validation) and last.pt."""
     from levee_inspect.training.train_seg import load_train_config, train
 
@@ -33,6 +34,6 @@ def command(data_dir, split, eval_split, val_data, test_split, config_path, out_
         over["training"]["threads"] = threads
     cfg = load_train_config(config_path, over)
     result = train(cfg, data_dir, out_dir, split=split, eval_split=eval_split, test_split=test_split, resume=resume,
-                   eval_data_dir=val_data,
+                   eval_data_dir=val_data, until_epoch=until_epoch,
                    progress=not no_progress)
     click.echo(json.dumps(result))

@@ -5,7 +5,7 @@ Public API
 ModelConfig, TrainingConfig, SegTrainConfig (pydantic, unknown keys are errors)
 load_train_config(path | None, overrides: dict | None = None) -> SegTrainConfig   (ConfigError on bad keys)
 train(cfg, data_dir, out_dir, split=None, eval_split=None, resume=False, progress=True, eval_data_dir=None,
-      test_split=None, stop_after_steps=None) -> dict
+      test_split=None, stop_after_steps=None, until_epoch=None) -> dict
     eval_split: the VALIDATION split; best.pt is the checkpoint with the best validation IoU (default: the
     layout's val list, e.g. idx_427/val.txt or split/val.txt, when it exists and is disjoint from the
     training split; without one best.pt is the last epoch, chosen on nothing). eval_data_dir: validation
@@ -17,6 +17,8 @@ train(cfg, data_dir, out_dir, split=None, eval_split=None, resume=False, progres
     JSON per epoch: epoch, step, images, loss, lr, seconds, wall_s, cpu_s, val, test), OUT/config.yaml.
     Returns {"epochs_done", "steps_done", "best": val metrics, "last": val metrics, "test": metrics, "seconds"}.
     stop_after_steps: stop (checkpointed) after this many optimiser steps of this call (tests: an interrupt).
+    until_epoch: stop (checkpointed, resumable) at the end of this epoch, e.g. to anneal on a shorter
+      cosine afterwards with resume and a smaller epochs (the shipped v2 recipe: Makefile train-dnanet).
 evaluate(model, ds, norm, bf16=False, threshold=0.5) -> metrics dict (training.metrics.SegMetrics; the
     dataset's ignore masks are left out)
 predict_probs(model, images uint8 list, norm, bf16=False) -> list of (H, W) float32 in [0, 1]
@@ -158,6 +160,7 @@ def train(
     eval_data_dir: str | Path | None = None,
     test_split: str | Path | None = None,
     stop_after_steps: int | None = None,
+    until_epoch: int | None = None,
 ) -> dict:
     import torch
     import yaml
@@ -310,6 +313,7 @@ def train(
         done = epoch + 1 == tc.epochs
         over_time = tc.max_minutes is not None and (time.time() - t0) / 60.0 >= tc.max_minutes
         interrupted = stop_after_steps is not None and done_here >= stop_after_steps
+        interrupted = interrupted or (until_epoch is not None and epoch + 1 >= until_epoch)
         if (epoch + 1) % tc.eval_every == 0 or done or over_time or interrupted:
             if val_ds is not None:
                 last_metrics = evaluate(model, val_ds, norm, bf16=tc.bf16)

@@ -357,3 +357,16 @@ def test_adam_option_trains_and_resume_refuses_another_optimizer(tmp_path):
         train(_tiny_cfg(epochs=2, steps_per_epoch=2), data, tmp_path / "run", resume=True, progress=False)
     res = train(cfg, data, tmp_path / "run", resume=True, progress=False)
     assert res["epochs_done"] == 2
+
+
+def test_until_epoch_stops_cleanly_and_resume_anneals_on_a_shorter_cosine(tmp_path):
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=6)
+    res = train(_tiny_cfg(epochs=6, steps_per_epoch=1), data, tmp_path / "run", progress=False, until_epoch=2)
+    assert res["epochs_done"] == 2 and load_checkpoint(tmp_path / "run" / "last.pt")["epoch"] == 2
+    res = train(_tiny_cfg(epochs=3, steps_per_epoch=1), data, tmp_path / "run", resume=True, progress=False)
+    log = [json.loads(x) for x in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
+    assert res["epochs_done"] == 3 and [r["epoch"] for r in log] == [1, 2, 3]
+    assert log[-1]["lr"] == pytest.approx(_tiny_cfg().training.min_lr)  # annealed to the end of the 3-epoch cosine
