@@ -145,7 +145,8 @@ def sample_frame(grid: OrthoGrid, z: np.ndarray, view, image: np.ndarray, gsd_m:
     return FrameSamples(idx, val[sel].astype(np.float32), tan2[sel].astype(np.float32))
 
 
-def level_offsets(samples: list[FrameSamples], min_overlap: int = 50, ridge: float = 1e-3) -> tuple[np.ndarray, dict]:
+def level_offsets(samples: list[FrameSamples], min_overlap: int = 50, ridge: float = 1e-3,
+                  cols: int | None = None) -> tuple[np.ndarray, dict]:
     """Additive offset per frame so that overlapping frames agree: minimise
     sum_pairs n_ij (o_i - o_j - d_ij)^2 / sum n + ridge sum o_i^2 with d_ij = median(v_i - v_j)
     over the shared cells, and sum(o) = 0. Frames with no usable overlap keep offset 0.
@@ -154,9 +155,12 @@ def level_offsets(samples: list[FrameSamples], min_overlap: int = 50, ridge: flo
     rows, rhs, wts = [], [], []
     lo = [int(s.idx[0]) if len(s.idx) else 0 for s in samples]
     hi = [int(s.idx[-1]) if len(s.idx) else -1 for s in samples]
+    # with the grid's width: each frame's column range too (a long levee: most pairs never meet)
+    c_lo = [int((s.idx % cols).min()) if cols and len(s.idx) else 0 for s in samples]
+    c_hi = [int((s.idx % cols).max()) if cols and len(s.idx) else -1 for s in samples]
     for i in range(n):
         for j in range(i + 1, n):
-            if hi[i] < lo[j] or hi[j] < lo[i]:
+            if hi[i] < lo[j] or hi[j] < lo[i] or (cols and (c_hi[i] < c_lo[j] or c_hi[j] < c_lo[i])):
                 continue
             com, ia, ib = np.intersect1d(samples[i].idx, samples[j].idx, assume_unique=True, return_indices=True)
             if len(com) < min_overlap:

@@ -75,7 +75,7 @@ class Plume(FlightStage):
                            else wp.FrameSamples(np.zeros(0, np.int64), np.zeros(0, np.float32),
                                                 np.zeros(0, np.float32)))
         level = c.level == "on" or (c.level == "auto" and units != ortho_art.UNITS_C)
-        offsets, lev_info = (wp.level_offsets(samples, c.min_overlap_cells) if level else (None, None))
+        offsets, lev_info = (wp.level_offsets(samples, c.min_overlap_cells, cols=grid.cols) if level else (None, None))
         values, winner = wp.compose(grid, samples, offsets)
         covered = np.isfinite(values)
         surface = lidar_art.read_grid(inputs["lidar"]).get("surface", "lidar")

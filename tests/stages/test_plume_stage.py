@@ -115,6 +115,8 @@ def test_levelling_recovers_per_frame_offsets():
         val = field[idx] + true[i] + rng.normal(0, 0.2, idx.size)
         samples.append(wp.FrameSamples(idx, val.astype(np.float32), np.zeros(idx.size, np.float32)))
     off, info = wp.level_offsets(samples)
+    off2, _i = wp.level_offsets(samples, cols=400)
+    np.testing.assert_allclose(off2, off)
     assert info["pairs"] >= 9
     np.testing.assert_allclose(off, true, atol=0.1)
     grid = wp.work_grid((0, 0, 400 * CELL, 10 * CELL), CELL)
