@@ -223,7 +223,7 @@ def measure(run_out: Path, plume_entry: Path | None = None, figure: Path | None 
     out = {"heuristic_plume_m2": float(heur.sum() * res * res), "areas": []}
     union = np.zeros(a.shape, np.uint8)
     for rank, xy, props in polys:
-        px = np.array([inv * (x, y) for x, y in xy], np.float64)
+        px = np.array([inv @ (x, y) for x, y in xy], np.float64)
         m = np.zeros(a.shape, np.uint8)
         cv2.fillPoly(m, [np.round(px).astype(np.int32)], 1)
         union |= m
@@ -248,7 +248,7 @@ def measure(run_out: Path, plume_entry: Path | None = None, figure: Path | None 
         cs, _ = cv2.findContours(heur.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         cv2.drawContours(vis, cs, -1, (0, 140, 255), 3)
         for rank, xy, _p in polys:
-            px = np.round(np.array([inv * (x, y) for x, y in xy])).astype(np.int32)
+            px = np.round(np.array([inv @ (x, y) for x, y in xy])).astype(np.int32)
             cv2.polylines(vis, [px], True, (255, 255, 0), 5, cv2.LINE_AA)
             c = px.mean(axis=0).astype(int)
             cv2.putText(vis, f"P{rank}", (int(c[0]) + 30, int(c[1])), cv2.FONT_HERSHEY_SIMPLEX, 3.0, (0, 0, 0), 12)
