@@ -13,6 +13,9 @@ artifacts only through these modules; a stage never imports another stage.
 | dilate | dilate | regions.npz (raw and dilated regions) |
 | rank | rank | regions.json (kept, ranked), all_regions.json |
 | locate | locate | areas.json |
+| polarity | polarity | polarity.json (the flight's decision; the evidence is in run.json) |
+| ortho | ortho | thermal_ortho.tif, dsm.tif, lidar_intensity.tif (COGs on one grid), ortho.json |
+| plume | plume | plumes.json (water-plume areas, kind water_plume), plume_grid.npz (the levelled mosaic, water mask) |
 
 The handles a stage receives as `inputs[slot]`:
 - a flight stage: `FlightArtifact` for a flight-level upstream (its entry dir `.path`, its
