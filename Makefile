@@ -67,11 +67,20 @@ bench-train: install
 sample: install
 	$(LI) synth configs/scenes/sample.yaml --out sample_data
 
-# the recipe of the shipped weights (docs/dnanet.md); hours on a quiet CPU, minutes on a GPU
+# the recipe of the simulator-v2 weights (docs/dnanet.md, model card): train on all 1200 frames of seed 0,
+# choose on the 100 frames of seed 1; 40 epochs on the 100-epoch cosine, then anneal on a 60-epoch one.
+# About 1.5 h on 2 shared cores. Held-out figures: benchmarks/eval_dnanet_sim.py on seed 2.
+SIMDATA ?= $(HOME)/.cache/levee_inspect/simdata_v2
 train-dnanet: install
-	$(LI) synth-dataset --out $(HOME)/.cache/levee_inspect/simdata --n 400 --no-pairs --seed 0
-	$(LI) train --data $(HOME)/.cache/levee_inspect/simdata -c configs/train/dnanet_sim.yaml --out runs/dnanet_sim
-	cp runs/dnanet_sim/best.pt levee_inspect/models/weights/dnanet_sim.pt
+	$(LI) synth-dataset --out $(SIMDATA)/train --n 1200 --no-pairs --seed 0
+	$(LI) synth-dataset --out $(SIMDATA)/val --n 100 --no-pairs --seed 1
+	cat $(SIMDATA)/train/split/train.txt $(SIMDATA)/train/split/test.txt | sort > $(SIMDATA)/train/split/all.txt
+	cat $(SIMDATA)/val/split/train.txt $(SIMDATA)/val/split/test.txt | sort > $(SIMDATA)/val/split/val.txt
+	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2.yaml --out runs/dnanet_sim_v2 --until-epoch 40 --no-progress
+	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2.yaml --out runs/dnanet_sim_v2 --resume --epochs 60 --no-progress
+	cp runs/dnanet_sim_v2/best.pt levee_inspect/models/weights/dnanet_sim_v2.pt
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint

@@ -454,7 +454,7 @@ def _pct(x, nd=2):
 
 
 def markdown_tables(out: dict) -> str:
-    """The doc's tables (docs/dnanet_real.md) from the JSON, so a rerun regenerates them."""
+    """The doc's tables (docs/dnanet.md, "Real thermal frames") from the JSON, so a rerun regenerates them."""
     S = out["devils_river"]["summary"]
     lines = [f"Weights `{out['weights']}` (sha256 {out['weights_sha256'][:12]}, epoch {out['checkpoint_epoch']}, "
              f"its validation IoU {_pct(out['checkpoint_metrics'].get('iou'), 1)}), threshold {out['threshold']}, "

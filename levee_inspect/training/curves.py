@@ -130,14 +130,49 @@ def plot_curves(log_path: str | Path, png_path: str | Path, title: str = "", ref
     return out
 
 
+_RUN_COLORS = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (23, 190, 207)]
+
+
+def plot_runs(runs: list[tuple[str | Path, str]], png_path: str | Path, metric: str = "iou", title: str = "") -> Path:
+    """Validation `metric` (%) of several runs against training images seen, one panel (data size, lr sweep)."""
+    from PIL import Image, ImageDraw
+
+    series, allx = [], [0.0]
+    for k, (log, label) in enumerate(runs):
+        pts = [(r["images"], 100 * r["val"][metric]) for r in read_log(log) if r.get("val")]
+        if pts:
+            series.append(([p[0] for p in pts], [p[1] for p in pts], _RUN_COLORS[k % len(_RUN_COLORS)], False, label))
+            allx += [p[0] for p in pts]
+    img = Image.new("RGB", (_W // 2 + 120, _H), "white")
+    draw = ImageDraw.Draw(img)
+    if title:
+        draw.text((_PAD_L, 8), title, fill=(0, 0, 0))
+    box = (_PAD_L + 10, _PAD_T + 10, img.width - _PAD_R, _H - _PAD_B)
+    ys = [v for s in series for v in s[1]] or [0.0, 100.0]
+    _panel(draw, box, series, (0.0, max(allx) * 1.02 or 1.0), (max(0.0, min(ys) - 5), min(100.0, max(ys) + 5)),
+           f"validation {metric} (%)", "training images seen")
+    out = Path(png_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    img.save(out)
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description="plot a DNA-Net training log.jsonl")
-    ap.add_argument("log")
+    ap.add_argument("log", help="log.jsonl, or several LOG:LABEL with --runs")
     ap.add_argument("png")
+    ap.add_argument("--runs", nargs="+", default=None, metavar="LOG:LABEL",
+                    help="plot the validation IoU of these runs against images seen instead (first positional: "
+                         "the first run)")
     ap.add_argument("--title", default="")
     ap.add_argument("--x", choices=("step", "wall"), default="step")
     ap.add_argument("--reference", nargs=3, type=float, metavar=("IOU", "PD", "FA"), default=None)
     a = ap.parse_args(argv)
+    if a.runs is not None:
+        specs = [a.log, *a.runs]
+        print(plot_runs([(x.split(":", 1)[0], x.split(":", 1)[1] if ":" in x else x) for x in specs], a.png,
+                        title=a.title))
+        return
     ref = None if a.reference is None else {"iou": a.reference[0], "pd": a.reference[1], "fa_e6": a.reference[2]}
     print(plot_curves(a.log, a.png, a.title, ref, a.x))
 

@@ -23,3 +23,22 @@ def test_plot_curves_draws_val_test_and_reference(tmp_path):
         blue = (abs(a[..., 0] - 31) < 5) & (abs(a[..., 1] - 119) < 5) & (abs(a[..., 2] - 180) < 5)
         grey = (a == 150).all(axis=-1)
         assert blue.sum() > 200 and grey.sum() > 200  # the IoU curves and the published lines are drawn
+
+
+def test_plot_runs_draws_one_curve_per_run(tmp_path):
+    import json
+
+    from PIL import Image
+
+    from levee_inspect.training.curves import plot_runs
+
+    logs = []
+    for k, ious in enumerate(([0.2, 0.4, 0.5], [0.1, 0.3])):
+        p = tmp_path / f"run{k}.jsonl"
+        p.write_text("".join(json.dumps({"epoch": i + 1, "images": 100 * (i + 1), "loss": 0.5,
+                                          "val": {"iou": v}}) + "\n" for i, v in enumerate(ious)))
+        logs.append((p, f"run {k}"))
+    out = plot_runs(logs, tmp_path / "runs.png")
+    im = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    for color in ((31, 119, 180), (214, 39, 40)):  # each run's colour is drawn
+        assert (np.abs(im - np.array(color)).sum(axis=2) < 30).sum() > 50
