@@ -399,6 +399,30 @@ def chips_figure(run_out: Path, path: Path, top: int = 8) -> Path:
     return compact_png(path)
 
 
+def heuristic_water_plume(a: np.ndarray, res: float):
+    """classify_areas' stated rule on a thermal mosaic `a` of cell `res` m: (a with NaN filled, finite
+    mask, water, plume). Water = the largest smooth region (local std over 0.5 m below the 35th
+    percentile, opened / closed); plume = water whose 1.5 m mean is above the water's 40th percentile
+    + 0.35 x its p90 - p10, opened over 1.5 m. Also used by tests/stages/test_plume_stage.py."""
+    import cv2
+
+    fin = np.isfinite(a)
+    b = np.where(fin, a, np.nanmedian(a)).astype(np.float32)
+    k = int(round(0.5 / res)) | 1
+    m = cv2.blur(b, (k, k))
+    sd = np.sqrt(np.maximum(cv2.blur(b * b, (k, k)) - m * m, 0))
+    water = ((sd < np.percentile(sd[fin], 35)) & fin).astype(np.uint8)
+    water = cv2.morphologyEx(water, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
+    water = cv2.morphologyEx(water, cv2.MORPH_CLOSE, np.ones((3 * k, 3 * k), np.uint8))
+    _, lab, st, _ = cv2.connectedComponentsWithStats(water)
+    water = lab == 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+    wv = a[water]
+    thr = np.percentile(wv, 40) + 0.35 * (np.percentile(wv, 90) - np.percentile(wv, 10))
+    plume = (water & (cv2.blur(b, (3 * k, 3 * k)) > thr)).astype(np.uint8)
+    plume = cv2.morphologyEx(plume, cv2.MORPH_OPEN, np.ones((3 * k, 3 * k), np.uint8)).astype(bool)
+    return b, fin, water, plume
+
+
 def classify_areas(run_out: Path, png: Path | None = None) -> dict:
     """Where the run's areas lie, from its own thermal mosaic (a doc heuristic, not a pipeline
     feature): water = the largest smooth region (local std over 0.5 m below the mosaic's 35th
@@ -414,20 +438,7 @@ def classify_areas(run_out: Path, png: Path | None = None) -> dict:
         a = ds.read(1).astype(np.float32)
         tr = ds.transform
     res = tr.a
-    fin = np.isfinite(a)
-    b = np.where(fin, a, np.nanmedian(a)).astype(np.float32)
-    k = int(round(0.5 / res)) | 1
-    m = cv2.blur(b, (k, k))
-    sd = np.sqrt(np.maximum(cv2.blur(b * b, (k, k)) - m * m, 0))
-    water = ((sd < np.percentile(sd[fin], 35)) & fin).astype(np.uint8)
-    water = cv2.morphologyEx(water, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
-    water = cv2.morphologyEx(water, cv2.MORPH_CLOSE, np.ones((3 * k, 3 * k), np.uint8))
-    _, lab, st, _ = cv2.connectedComponentsWithStats(water)
-    water = lab == 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-    wv = a[water]
-    thr = np.percentile(wv, 40) + 0.35 * (np.percentile(wv, 90) - np.percentile(wv, 10))
-    plume = (water & (cv2.blur(b, (3 * k, 3 * k)) > thr)).astype(np.uint8)
-    plume = cv2.morphologyEx(plume, cv2.MORPH_OPEN, np.ones((3 * k, 3 * k), np.uint8)).astype(bool)
+    b, fin, water, plume = heuristic_water_plume(a, res)
     import csv
 
     rows = list(csv.DictReader(open(run_out / "hazards.csv")))

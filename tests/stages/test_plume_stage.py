@@ -174,25 +174,8 @@ def _builder():
 
 def heuristic_plume(a: np.ndarray, res: float) -> np.ndarray:
     """The plume region of benchmarks/devils_river_flight.py classify_areas (its stated rule, on
-    the run's thermal_ortho.tif): water = the largest smooth region (0.5 m local std below the
-    35th percentile, opened / closed), plume = water whose 1.5 m mean is above the water's 40th
-    percentile + 0.35 x its p90 - p10, opened over 1.5 m."""
-    import cv2
-
-    fin = np.isfinite(a)
-    b = np.where(fin, a, np.nanmedian(a)).astype(np.float32)
-    k = int(round(0.5 / res)) | 1
-    m = cv2.blur(b, (k, k))
-    sd = np.sqrt(np.maximum(cv2.blur(b * b, (k, k)) - m * m, 0))
-    water = ((sd < np.percentile(sd[fin], 35)) & fin).astype(np.uint8)
-    water = cv2.morphologyEx(water, cv2.MORPH_OPEN, np.ones((k, k), np.uint8))
-    water = cv2.morphologyEx(water, cv2.MORPH_CLOSE, np.ones((3 * k, 3 * k), np.uint8))
-    _, lab, st, _ = cv2.connectedComponentsWithStats(water)
-    water = lab == 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-    wv = a[water]
-    thr = np.percentile(wv, 40) + 0.35 * (np.percentile(wv, 90) - np.percentile(wv, 10))
-    plume = (water & (cv2.blur(b, (3 * k, 3 * k)) > thr)).astype(np.uint8)
-    return cv2.morphologyEx(plume, cv2.MORPH_OPEN, np.ones((3 * k, 3 * k), np.uint8)).astype(bool)
+    the run's thermal_ortho.tif)."""
+    return _builder().heuristic_water_plume(a, res)[3]
 
 
 def measure(run_out: Path, plume_entry: Path | None = None, figure: Path | None = None) -> dict:
