@@ -72,24 +72,27 @@ def _utc_str(week, sow):
     return t.strftime("%Y:%m:%d %H:%M:%S"), f"{t.microsecond // 1000:03d}"
 
 
+def exif_dms(v: float, denom: int) -> tuple:
+    """|v| degrees as EXIF GPS rationals ((deg, 1), (min, 1), (sec * denom, denom))."""
+    v = abs(v)
+    d = int(v)
+    m = int((v - d) * 60)
+    s = round(((v - d) * 60 - m) * 60 * denom)
+    return ((d, 1), (m, 1), (s, denom))
+
+
 def _rgb_exif(week, sow, lat, lon, h):
     import piexif
 
     ds, sub = _utc_str(week, sow)
 
-    def dms(v):
-        v = abs(v)
-        d = int(v)
-        m = int((v - d) * 60)
-        s = round(((v - d) * 60 - m) * 60 * 10000)
-        return ((d, 1), (m, 1), (s, 10000))
 
     exif = {
         "0th": {piexif.ImageIFD.Make: b"CHC", piexif.ImageIFD.Model: b"AlphaAir 450", piexif.ImageIFD.DateTime: ds.encode()},
         "Exif": {piexif.ExifIFD.DateTimeOriginal: ds.encode(), piexif.ExifIFD.SubSecTimeOriginal: sub.encode(),
                  piexif.ExifIFD.OffsetTimeOriginal: b"+00:00"},
-        "GPS": {piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S", piexif.GPSIFD.GPSLatitude: dms(lat),
-                piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W", piexif.GPSIFD.GPSLongitude: dms(lon),
+        "GPS": {piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S", piexif.GPSIFD.GPSLatitude: exif_dms(lat, 10000),
+                piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W", piexif.GPSIFD.GPSLongitude: exif_dms(lon, 10000),
                 piexif.GPSIFD.GPSAltitudeRef: 0, piexif.GPSIFD.GPSAltitude: (int(round(h * 1000)), 1000)},
     }
     return piexif.dump(exif)

@@ -40,6 +40,8 @@ import cv2
 import numpy as np
 import yaml
 
+from levee_inspect.synth.writer import exif_dms
+
 RIG_NAME = "dji_m3t"
 MAKE = "levee_inspect-sim"
 MODEL = "M3T (simulated)"
@@ -58,12 +60,6 @@ def _exif(t_utc: dt.datetime, lat: float, lon: float, alt: float, width: int, he
           focal_35: int) -> bytes:
     import piexif
 
-    def dms(v):
-        v = abs(v)
-        d = int(v)
-        m = int((v - d) * 60)
-        s = round(((v - d) * 60 - m) * 60 * 1_000_000)
-        return ((d, 1), (m, 1), (s, 1_000_000))
 
     ds = t_utc.strftime("%Y:%m:%d %H:%M:%S")
     sub = f"{t_utc.microsecond // 1000:03d}"
@@ -76,8 +72,8 @@ def _exif(t_utc: dt.datetime, lat: float, lon: float, alt: float, width: int, he
                  piexif.ExifIFD.FocalLengthIn35mmFilm: int(focal_35),
                  piexif.ExifIFD.PixelXDimension: int(width), piexif.ExifIFD.PixelYDimension: int(height)},
         "GPS": {piexif.GPSIFD.GPSVersionID: (2, 3, 0, 0),
-                piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S", piexif.GPSIFD.GPSLatitude: dms(lat),
-                piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W", piexif.GPSIFD.GPSLongitude: dms(lon),
+                piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S", piexif.GPSIFD.GPSLatitude: exif_dms(lat, 1_000_000),
+                piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W", piexif.GPSIFD.GPSLongitude: exif_dms(lon, 1_000_000),
                 piexif.GPSIFD.GPSAltitudeRef: 0 if alt >= 0 else 1,
                 piexif.GPSIFD.GPSAltitude: (int(round(abs(alt) * 1000)), 1000), piexif.GPSIFD.GPSMapDatum: b"WGS-84"},
     })

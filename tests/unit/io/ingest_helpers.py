@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from levee_inspect.synth.writer import exif_dms
+
 # imported by conftest.py (fixtures) and by the ingest tests (builders)
 
 DATASETS = Path(__file__).resolve().parents[3] / ".." / "shared" / "datasets"
@@ -53,20 +55,12 @@ def write_jpeg(
         exif[piexif.ExifIFD.SubSecTimeOriginal] = subsec.encode()
     gps_ifd: dict = {}
     if gps is not None:
-
-        def dms(v):
-            v = abs(v)
-            d = int(v)
-            m = int((v - d) * 60)
-            s = round(((v - d) * 60 - m) * 60 * 10000)
-            return ((d, 1), (m, 1), (s, 10000))
-
         lat, lon, alt = gps
         gps_ifd = {
             piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S",
-            piexif.GPSIFD.GPSLatitude: dms(lat),
+            piexif.GPSIFD.GPSLatitude: exif_dms(lat, 10000),
             piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W",
-            piexif.GPSIFD.GPSLongitude: dms(lon),
+            piexif.GPSIFD.GPSLongitude: exif_dms(lon, 10000),
             piexif.GPSIFD.GPSAltitude: (int(round(alt * 100)), 100),
             piexif.GPSIFD.GPSAltitudeRef: 0,
         }

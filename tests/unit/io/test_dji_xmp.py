@@ -18,6 +18,7 @@ import yaml
 from levee_inspect.errors import FrameSkip
 from levee_inspect.geometry.pose import CameraPose, Mounting
 from levee_inspect.io import dji_xmp as dx
+from levee_inspect.synth.writer import exif_dms
 
 REPO = Path(__file__).resolve().parents[3]
 SAMPLES = REPO.parent / "shared" / "datasets" / "thermal_rjpeg_samples" / "thermal_parser" / "images"
@@ -44,12 +45,6 @@ def make_photo(path: Path, lat=31.2, lon=121.5, abs_alt=52.0, rel_alt=30.0, gimb
     ok, buf = cv2.imencode(".jpg", img)
     assert ok
 
-    def dms(v):
-        v = abs(v)
-        d = int(v)
-        m = int((v - d) * 60)
-        s = round(((v - d) * 60 - m) * 60 * 1_000_000)
-        return ((d, 1), (m, 1), (s, 1_000_000))
 
     ex = {"0th": {piexif.ImageIFD.Make: b"levee_inspect-sim", piexif.ImageIFD.Model: b"test"},
           "Exif": {piexif.ExifIFD.DateTimeOriginal: t.strftime("%Y:%m:%d %H:%M:%S").encode(),
@@ -57,8 +52,8 @@ def make_photo(path: Path, lat=31.2, lon=121.5, abs_alt=52.0, rel_alt=30.0, gimb
     if exif_offset:
         ex["Exif"][piexif.ExifIFD.OffsetTimeOriginal] = exif_offset.encode()
     if exif_gps:
-        ex["GPS"] = {piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S", piexif.GPSIFD.GPSLatitude: dms(lat),
-                     piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W", piexif.GPSIFD.GPSLongitude: dms(lon),
+        ex["GPS"] = {piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S", piexif.GPSIFD.GPSLatitude: exif_dms(lat, 1_000_000),
+                     piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W", piexif.GPSIFD.GPSLongitude: exif_dms(lon, 1_000_000),
                      piexif.GPSIFD.GPSAltitudeRef: 0, piexif.GPSIFD.GPSAltitude: (int(abs_alt * 1000), 1000)}
     o = io.BytesIO()
     piexif.insert(piexif.dump(ex), buf.tobytes(), o)
