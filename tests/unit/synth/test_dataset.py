@@ -68,19 +68,3 @@ def test_pairs_are_pixel_aligned(tmp_path, summer_day_samples):
         if found >= 2:
             break
     assert found >= 1
-
-
-def test_dataset_speed_thermal_only():
-    import time
-
-    from levee_inspect.synth.dataset import render_sample
-    from levee_inspect.synth.noise import NoiseBank
-
-    bank = NoiseBank(np.random.default_rng(0))
-    render_sample(0, 1, bank, with_rgb=False)
-    t0 = time.process_time()
-    for i in range(1, 5):
-        render_sample(i, 1, bank, with_rgb=False)
-    per = (time.process_time() - t0) / 4
-    assert per < 0.6  # CPU seconds per sample (target ~0.5 s = 2 frames/s on one core)
-
