@@ -80,6 +80,9 @@ class TrainingConfig(BaseModel):
     channels_last: bool = True
     prefetch: int = Field(2, ge=0)  # batches built ahead by a background thread (0: inline)
     cache_dir: str | None = None  # decoded frames memory-mapped from here (None: in memory)
+    # fine-tune: start from this checkpoint's weights (same architecture; a fresh optimiser and lr schedule).
+    # A bare file name is looked up in levee_inspect/models/weights/. Ignored on --resume (last.pt has them).
+    init_weights: str | None = None
 
 
 class SegTrainConfig(BaseModel):
@@ -136,6 +139,24 @@ def cosine_lr(step: int, total: int, lr: float, min_lr: float) -> float:
     """lr of global step `step` (0-based) on a cosine from lr to min_lr over `total` steps."""
     frac = min(max(step, 0), total) / max(total, 1)
     return min_lr + (lr - min_lr) * (1 + math.cos(math.pi * frac)) / 2
+
+
+def _init_path(name: str) -> Path:
+    p = Path(name)
+    if p.is_file():
+        return p
+    from levee_inspect.paths import WEIGHTS_DIR
+
+    q = WEIGHTS_DIR / name
+    if q.is_file():
+        return q
+    raise InputError("training.init_weights not found", path=p, hint="give a checkpoint path or a shipped weights file name")
+
+
+def _sha256(p: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
 def _open_split(root, split, role: str, required: bool):
@@ -227,6 +248,14 @@ def train(
     start_epoch, start_step, best_metrics, best_iou = 0, 0, {}, -1.0
     loss_sum, loss_n, wall_before, cpu_before = 0.0, 0, 0.0, 0.0
     last_path = out / "last.pt"
+    if tc.init_weights and not resume:
+        init = _init_path(tc.init_weights)
+        ck0 = load_checkpoint(init)
+        if ck0["arch"] != arch:
+            raise ConfigError(f"training.init_weights has a different model: checkpoint {ck0['arch']}, config {arch}",
+                              path=init, hint="use the checkpoint's model section")
+        model.load_state_dict(ck0["state_dict"])
+        train_config["init_weights"] = {"path": str(init), "sha256": _sha256(init)[:12]}
     if resume:
         if not last_path.is_file():
             raise InputError("nothing to resume", path=last_path, hint="run without --resume first")

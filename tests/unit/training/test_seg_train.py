@@ -370,3 +370,28 @@ def test_until_epoch_stops_cleanly_and_resume_anneals_on_a_shorter_cosine(tmp_pa
     log = [json.loads(x) for x in (tmp_path / "run" / "log.jsonl").read_text().splitlines()]
     assert res["epochs_done"] == 3 and [r["epoch"] for r in log] == [1, 2, 3]
     assert log[-1]["lr"] == pytest.approx(_tiny_cfg().training.min_lr)  # annealed to the end of the 3-epoch cosine
+
+
+def test_init_weights_starts_from_a_checkpoint_and_refuses_another_model(tmp_path):
+    import torch
+
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=6)
+    train(_tiny_cfg(epochs=1, steps_per_epoch=2), data, tmp_path / "a", progress=False)
+    a = load_checkpoint(tmp_path / "a" / "last.pt")
+    cfg = _tiny_cfg(epochs=1, steps_per_epoch=1, init_weights=str(tmp_path / "a" / "last.pt"), lr=1e-9, min_lr=0.0)
+    train(cfg, data, tmp_path / "b", progress=False)
+    b = load_checkpoint(tmp_path / "b" / "last.pt")
+    # lr ~ 0: the fine-tune's weights are the initial checkpoint's, not a fresh random init
+    for k, v in a["state_dict"].items():
+        if v.dtype.is_floating_point and "running_" not in k:  # BatchNorm statistics move at any lr
+            assert torch.allclose(v, b["state_dict"][k], atol=1e-6), k
+    assert b["train_config"]["init_weights"]["path"].endswith("last.pt")
+    wider = _tiny_cfg(epochs=1, steps_per_epoch=1, init_weights=str(tmp_path / "a" / "last.pt"))
+    wider.model.nb_filter = [8, 16, 32]
+    with pytest.raises(ConfigError, match="different model"):
+        train(wider, data, tmp_path / "c", progress=False)
+    with pytest.raises(InputError, match="init_weights"):
+        train(_tiny_cfg(epochs=1, steps_per_epoch=1, init_weights="no_such.pt"), data, tmp_path / "d", progress=False)
