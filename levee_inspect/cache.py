@@ -5,6 +5,8 @@ Layout under the cache dir:
   tmp/                           entries being written (a crash leaves debris here only)
   runs/<run_id>.json             one record per run (keys per stage), for `status` and `cache clean`
   filehash.json                  memo of raw-file hashes by (path, size, mtime_ns)
+  imports.json                   memo of each source file's import statements by its sha256
+                                 (levee_inspect.fingerprint; content-addressed, never stale)
 
 An entry exists if and only if its MANIFEST.json exists. Publishing renames a complete temp
 dir onto the final path; when two runs race for the same key the loser's rename fails (the
@@ -63,6 +65,10 @@ class Cache:
         (self.root / "runs").mkdir(parents=True, exist_ok=True)
         self._hash_memo: dict | None = None
         self._memo_lock = threading.Lock()  # a background flight stage hashes files too
+
+    @property
+    def import_memo_path(self) -> Path:
+        return self.root / "imports.json"
 
     def sweep_tmp(self) -> int:
         """Remove temp dirs left by runs that died (named <pid>-<uuid>; the pid is gone)."""

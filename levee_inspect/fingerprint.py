@@ -6,7 +6,8 @@ transitively: found statically from the source (imports inside functions count, 
 packages' `__init__` modules, which run on import), so nothing is imported to compute it and a
 module nobody listed by hand cannot be forgotten. Beside it, the versions of the third-party
 distributions that closure imports (torch, opencv, numpy, laspy, ...), because a new release
-can change a result. Both are computed once per process.
+can change a result. Both are computed once per process; the parsed import statements are
+also kept in a content-addressed memo file in the cache (set_import_memo).
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ from __future__ import annotations
 import ast
 import hashlib
 import importlib.metadata
+import json
+import os
 import sys
+import threading
 from functools import lru_cache
 from pathlib import Path
 
@@ -46,10 +50,69 @@ def _resolve_relative(module: str | None, level: int, importer: str, is_package:
     return f"{pkg}.{module}" if module else pkg
 
 
+# The import statements of a source file, keyed by the sha256 of its bytes (content-addressed, so
+# a stale entry cannot exist). Parsing every module's AST is most of what fingerprinting costs on a
+# warm rerun; with a memo file (set_import_memo: the engine's cache directory) a process parses only
+# the modules that changed. The statements are stored unresolved: which of them name project
+# modules is decided against the files on disk at every call.
+_IMPORT_MEMO: dict[str, list] = {}
+_IMPORT_MEMO_PATH: Path | None = None
+_IMPORT_MEMO_DIRTY = False
+_IMPORT_MEMO_LOCK = threading.Lock()
+
+
+def set_import_memo(path: str | Path | None) -> None:
+    """Read (and later save_import_memo to) the import-statement memo at `path` (None: memory only)."""
+    global _IMPORT_MEMO_PATH
+    with _IMPORT_MEMO_LOCK:
+        _IMPORT_MEMO_PATH = Path(path) if path is not None else None
+        if _IMPORT_MEMO_PATH is not None and _IMPORT_MEMO_PATH.is_file():
+            try:
+                loaded = json.loads(_IMPORT_MEMO_PATH.read_text())
+            except (OSError, ValueError):
+                loaded = {}  # a torn or foreign file: rebuilt from the sources
+            if isinstance(loaded, dict):
+                _IMPORT_MEMO.update({k: v for k, v in loaded.items() if isinstance(v, list)})
+
+
+def save_import_memo() -> None:
+    """Write the memo if this process parsed anything new (atomic replace)."""
+    global _IMPORT_MEMO_DIRTY
+    with _IMPORT_MEMO_LOCK:
+        if _IMPORT_MEMO_PATH is None or not _IMPORT_MEMO_DIRTY:
+            return
+        tmp = _IMPORT_MEMO_PATH.with_name(f"{_IMPORT_MEMO_PATH.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(json.dumps(_IMPORT_MEMO, sort_keys=True))
+            os.replace(tmp, _IMPORT_MEMO_PATH)
+            _IMPORT_MEMO_DIRTY = False
+        except OSError:
+            tmp.unlink(missing_ok=True)  # a read-only cache: the memo is an optimisation only
+
+
+def import_statements(source: bytes, filename: str = "<source>") -> list:
+    """The import statements of `source`, unresolved: ["import", name] or ["from", level, module,
+    [names]] (imports inside functions included)."""
+    global _IMPORT_MEMO_DIRTY
+    key = hashlib.sha256(source).hexdigest()[:32]
+    hit = _IMPORT_MEMO.get(key)
+    if hit is not None:
+        return hit
+    out: list = []
+    for node in ast.walk(ast.parse(source, filename=filename)):
+        if isinstance(node, ast.Import):
+            out.extend(["import", alias.name] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            out.append(["from", node.level, node.module or "", [alias.name for alias in node.names]])
+    with _IMPORT_MEMO_LOCK:
+        _IMPORT_MEMO[key] = out
+        _IMPORT_MEMO_DIRTY = True
+    return out
+
+
 @lru_cache(maxsize=None)
 def direct_imports(path: Path, name: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(project modules, third-party top-level names) that the source at `path` imports."""
-    tree = ast.parse(path.read_bytes(), filename=str(path))
     is_package = path.name == "__init__.py"
     project: set[str] = set()
     external: set[str] = set()
@@ -62,18 +125,17 @@ def direct_imports(path: Path, name: str) -> tuple[tuple[str, ...], tuple[str, .
         elif top and top != "__future__" and top not in sys.stdlib_module_names:
             external.add(top)
 
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            for alias in node.names:
-                add(alias.name)
-        elif isinstance(node, ast.ImportFrom):
-            base = (_resolve_relative(node.module, node.level, name, is_package) if node.level
-                    else (node.module or ""))
-            add(base)
-            for alias in node.names:
-                sub = f"{base}.{alias.name}"
-                if base.split(".")[0] == PACKAGE and module_file(sub) is not None:
-                    project.add(sub)  # `from levee_inspect.io import thermal` imports a module
+    for st in import_statements(path.read_bytes(), str(path)):
+        if st[0] == "import":
+            add(st[1])
+            continue
+        _kind, level, module, names = st
+        base = _resolve_relative(module or None, level, name, is_package) if level else module
+        add(base)
+        for alias in names:
+            sub = f"{base}.{alias}"
+            if base.split(".")[0] == PACKAGE and module_file(sub) is not None:
+                project.add(sub)  # `from levee_inspect.io import thermal` imports a module
     return tuple(sorted(project)), tuple(sorted(external))
 
 
@@ -142,6 +204,14 @@ def _distributions() -> dict[str, list[str]]:
     return importlib.metadata.packages_distributions()
 
 
+@lru_cache(maxsize=None)
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "not installed"
+
+
 def distribution_versions(top_level_names) -> dict[str, str]:
     """{distribution: version} of the third-party top-level import names, except those that
     cannot change a result; a name that is not installed is recorded as 'not installed'."""
@@ -152,10 +222,7 @@ def distribution_versions(top_level_names) -> dict[str, str]:
             key = dist.lower()
             if key in NO_RESULT_DISTRIBUTIONS:
                 continue
-            try:
-                out[key] = importlib.metadata.version(dist)
-            except importlib.metadata.PackageNotFoundError:
-                out[key] = "not installed"
+            out[key] = _version(dist)
     return dict(sorted(out.items()))
 
 

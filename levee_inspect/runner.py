@@ -18,6 +18,7 @@ from levee_inspect.cache import Cache
 from levee_inspect.config import ResolvedConfig, canonical_json
 from levee_inspect.errors import ConfigError
 from levee_inspect.executors import iter_progress, make_executor, run_frame_batch, run_frame_task
+from levee_inspect.fingerprint import save_import_memo, set_import_memo
 from levee_inspect.io.artifacts import FlightArtifact, FrameSet
 from levee_inspect.pipeline import Pipeline
 from levee_inspect.plan import SCHEMA, Planner, StagePlan, cached_result, code_fingerprint
@@ -83,6 +84,7 @@ class Runner:
         self.flight_dir = Path(flight_dir)
         self.settings = settings
         self.cache = Cache(settings.cache_dir)
+        set_import_memo(self.cache.import_memo_path)
         self.planner = Planner(pipeline, config, self.flight_dir, self.cache)
         self.artifacts: dict[str, FlightArtifact | FrameSet] = {}
         self.plans: dict[str, StagePlan] = {}
@@ -131,6 +133,7 @@ class Runner:
             if executor is not None and own_executor:
                 executor.close()
             self.cache.save_memo()
+            save_import_memo()
         record = build_record(self, run_id, t_start, order)
         self.cache.record_run(record)
         if self.settings.out_dir is not None:

@@ -35,7 +35,6 @@ class ExportConfig(StageConfig):
     overview_max_px: int = Field(1400, ge=200, le=4000)
     overview_backdrop: Literal["thermal", "intensity"] = Field(
         "thermal", description="the report overview over the thermal mosaic (ortho) or the LiDAR intensity")
-    overlay_max_px: int = Field(2048, ge=256, le=8192, description="longest side of the KMZ's thermal overlay PNG")
     kmz_overlay: bool = True
     geopackage: bool = True
 
@@ -72,7 +71,7 @@ class Export(FlightStage):
         overview = self._overview(info, inputs["lidar"], inputs)
         overview["notes"] = list(overview.get("notes") or []) + [_plume_note(inputs["plumes"], len(plumes))]
         areas += plumes
-        overlay = ortho_art.overlay_png(inputs["ortho"], c.overlay_max_px) if c.kmz_overlay else None
+        overlay = ortho_art.read_overlay(inputs["ortho"]) if c.kmz_overlay else None
         formats = OUTPUT_FORMATS + (("gpkg",) if c.geopackage else ())
         write_outputs(areas, out_dir, c.title, overview=overview, flight_path_lonlat=path_ll, formats=formats,
                       overlay=overlay)

@@ -37,6 +37,7 @@ class OrthoConfig(StageConfig):
     margin_m: float = Field(1.0, ge=0, description="frame windows are searched this far beyond the footprint")
     write_dsm: bool = True
     write_intensity: bool = True
+    overlay_max_px: int = Field(2048, ge=256, le=8192, description="longest side of the KMZ's thermal overlay PNG")
 
 
 class Ortho(FlightStage):
@@ -136,6 +137,7 @@ class Ortho(FlightStage):
                 "boresight_fit": boresight}
         meta = ortho_art.write_ortho(out_dir, vals, z if c.write_dsm else None, inten8, grid.transform,
                                      info["crs_wkt"], meta)
+        ortho_art.write_overlay(out_dir, ortho_art.overlay_png(out_dir, c.overlay_max_px))
         unit_txt = "deg C" if radiometric else "relative values (frames not radiometric)"
         summary = (f"{len(views)} frames -> {grid.cols} x {grid.rows} cells of {cell * 100:.1f} cm "
                    f"({meta['coverage']:.0%} covered), {unit_txt}")

@@ -11,8 +11,12 @@ one tile, NaN nodata):
 - ortho.json: grid (x0, y0, cell_m, rows, cols), crs_wkt, units, through, frames used and cells
   won per frame, coverage, gsd_m, p2 / p98 of the mosaic, cog_valid.
 
-Readers: read_meta, read_mosaic (decimated through the overviews), overlay_png (the
-palette-coloured mosaic warped to WGS84 for a KML GroundOverlay), cog_validate."""
+- thermal_overlay.png + thermal_overlay.json: the palette-coloured mosaic warped to WGS84 for
+  the KMZ's GroundOverlay (overlay_png), and its LatLonBox, palette range and units; made once
+  by ortho, so that an export-only rerun does not rebuild it.
+
+Readers: read_meta, read_mosaic (decimated through the overviews), read_overlay, cog_validate.
+Builders: overlay_png (the overlay from a written mosaic), write_overlay."""
 
 from __future__ import annotations
 
@@ -26,6 +30,8 @@ MOSAIC = "thermal_ortho.tif"
 DSM = "dsm.tif"
 INTENSITY = "lidar_intensity.tif"
 META = "ortho.json"
+OVERLAY_PNG = "thermal_overlay.png"
+OVERLAY_META = "thermal_overlay.json"
 FILES = (MOSAIC, DSM, INTENSITY)
 UNITS_C = "degC"
 UNITS_REL = "relative"
@@ -127,6 +133,19 @@ def palette_rgba(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
     bgr = cv2.applyColorMap(g, cv2.COLORMAP_INFERNO)
     rgba = np.dstack([bgr[..., ::-1], np.where(fin, 255, 0).astype(np.uint8)])
     return rgba
+
+
+def write_overlay(out_dir: Path, overlay: dict) -> None:
+    """overlay_png's result as thermal_overlay.png + thermal_overlay.json."""
+    out_dir = Path(out_dir)
+    (out_dir / OVERLAY_PNG).write_bytes(overlay["png"])
+    write_json(out_dir / OVERLAY_META, {k: v for k, v in overlay.items() if k != "png"})
+
+
+def read_overlay(handle) -> dict:
+    """{png, north, south, east, west, lo, hi, units}, as overlay_png returns it."""
+    d = entry_dir(handle)
+    return {**read_json(d / OVERLAY_META), "png": (d / OVERLAY_PNG).read_bytes()}
 
 
 def overlay_png(handle, max_px: int = 2048) -> dict:
