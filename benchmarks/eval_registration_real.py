@@ -229,7 +229,7 @@ def run(args) -> None:
             raise SystemExit(f"warp size {wp['size_wh']} != image size {[w, h]} for {ir}")
         H_true = np.asarray(wp["H"])
         rw, mask = warp_visible(r, H_true)
-        fake = dr.fake_thermal(cv2.cvtColor(r, cv2.COLOR_BGR2GRAY), np.random.default_rng(7))
+        fake = dr.synthetic_modality_image(cv2.cvtColor(r, cv2.COLOR_BGR2GRAY), np.random.default_rng(7))
         cases = {"ceiling": (t, r, np.ones((h, w), bool), np.eye(3)), "warped": (t, rw, mask, H_true),
                  "control": (fake, rw, mask, H_true), "prior": (t, rw, mask, H_true)}
         # the rig case: a prior = truth x a rig-like error inside the prior search range, seeded per pair

@@ -37,7 +37,7 @@ register_dense_pooled(pairs, prior_H=None, consensus_px=2.0, ...) -> PooledResul
     several (thermal, rgb) pairs of one rig: each registered, the accepted ones grouped by consensus (mean
     corner distance, thermal px), one least-squares fit of the agreeing corrections; the prior when none
     agrees
-fake_thermal(gray, rng) -> uint8: a synthetic-modality image made from a visible one (the control)
+synthetic_modality_image(gray, rng) -> uint8: a synthetic-modality image made from a visible one (the control)
 corner_error(H_est, H_true, width, height) -> mean corner error, thermal px
 
 Conventions: pixel (x, y) = (column, row), origin at the centre of the top-left pixel (as OpenCV); H maps
@@ -158,7 +158,7 @@ def _shift_orient(ch: np.ndarray, bins: float) -> np.ndarray:
     return (1.0 - f) * a + f * ch[:, :, (idx + 1) % n]
 
 
-def fake_thermal(gray: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+def synthetic_modality_image(gray: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
     """A synthetic-modality image made from a visible one (the registration control): inverted polarity,
     a gamma, a blurred 'heat' component, optical blur and sensor noise. uint8, same size."""
     rng = rng or np.random.default_rng(0)

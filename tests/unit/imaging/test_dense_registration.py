@@ -14,9 +14,9 @@ from levee_inspect.imaging.dense_registration import (
     border_mask,
     cfog_channels,
     corner_error,
-    fake_thermal,
     register_dense,
     register_dense_pooled,
+    synthetic_modality_image,
 )
 
 DATASETS = Path(__file__).resolve().parents[3] / ".." / "shared" / "datasets"
@@ -85,7 +85,7 @@ def test_border_mask_finds_black_warp_border_only():
 def test_generic_search_registers_synthetic_cross_modal_pair(params):
     vis = _scene(2)
     h, w = vis.shape
-    thermal = fake_thermal(vis, np.random.default_rng(3))
+    thermal = synthetic_modality_image(vis, np.random.default_rng(3))
     H = _h_about_centre(w, h, **params)
     rgb, m = _warp(cv2.cvtColor(vis, cv2.COLOR_GRAY2BGR), H)
     res = register_dense(thermal, rgb, rgb_mask=m)
@@ -98,7 +98,7 @@ def test_generic_search_registers_synthetic_cross_modal_pair(params):
 def test_prior_mode_corrects_a_small_misalignment():
     vis = _scene(4)
     h, w = vis.shape
-    thermal = fake_thermal(vis, np.random.default_rng(5))
+    thermal = synthetic_modality_image(vis, np.random.default_rng(5))
     H = _h_about_centre(w, h, rot_deg=2.0, scale=1.04, tx=5, ty=3, px=0.004)
     rgb, m = _warp(vis, H)
     prior = H @ _h_about_centre(w, h, rot_deg=0.7, scale=0.98, tx=4.0, ty=-3.0)  # rig prior a few px off
@@ -112,7 +112,7 @@ def test_prior_mode_corrects_a_small_misalignment():
 
 
 def test_gate_rejects_a_wrong_correction_and_keeps_the_prior():
-    thermal = fake_thermal(_scene(6), np.random.default_rng(0))
+    thermal = synthetic_modality_image(_scene(6), np.random.default_rng(0))
     unrelated = _scene(7)  # another scene: any correction found is wrong
     h, w = thermal.shape
     prior = _h_about_centre(w, h, rot_deg=0.5, tx=2.0)
@@ -125,7 +125,7 @@ def test_gate_rejects_a_wrong_correction_and_keeps_the_prior():
 def test_model_selection_picks_similarity_on_a_similarity_warp():
     vis = _scene(8)
     h, w = vis.shape
-    thermal = fake_thermal(vis, np.random.default_rng(9))
+    thermal = synthetic_modality_image(vis, np.random.default_rng(9))
     H = _h_about_centre(w, h, rot_deg=4.0, scale=1.05, tx=-6, ty=4)
     rgb, m = _warp(vis, H)
     res = register_dense(thermal, rgb, rgb_mask=m)
@@ -147,8 +147,8 @@ def test_pooled_drops_the_pair_that_disagrees():
     for k in range(3):
         v = _scene(10 + 20 * k)
         rgb, m = _warp(v, H)
-        pairs.append((fake_thermal(v, np.random.default_rng(k)), rgb))
-    pairs.append((fake_thermal(_scene(99), np.random.default_rng(1)), _warp(_scene(98), H)[0]))  # mismatched
+        pairs.append((synthetic_modality_image(v, np.random.default_rng(k)), rgb))
+    pairs.append((synthetic_modality_image(_scene(99), np.random.default_rng(1)), _warp(_scene(98), H)[0]))  # mismatched
     res = register_dense_pooled(pairs, prior_H=prior)
     assert res.accepted and res.n_used == 3 and 3 not in res.used
     assert corner_error(res.H, H, w, h) < 0.5 and res.residual_px < 0.5
