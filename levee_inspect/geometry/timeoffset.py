@@ -7,6 +7,15 @@ eq4_shift_px(dt_i_s, dt_std_s, speed_mps, gsd_tir_m, yaw_deg) -> (d_m rows, d_n 
 pos_shift_px(dt_i_s, dt_std_s, velocity_w, R_wc, gsd_m) -> (d_m rows, d_n cols) float, thermal px
     The same compensation from the POS velocity vector (ENU m/s) projected into the thermal image axes.
 shifted_homography(H, d_m, d_n) -> (3, 3): thermal -> RGB transform after the compensation.
+with_boresight(pose, nominal_mount, boresight_deg) -> CameraPose
+    The same camera pose with another boresight (e.g. the calibrated one instead of the rig's nominal).
+pose_homography(cam_t, pose_t, cam_r, pose_r, dsm=None, ground_z=None, n=9) -> (3, 3)
+    The per-frame model ("pose" mode): thermal px -> RGB px of one frame from the two cameras' own poses at
+    their own exposures, through the DSM. The shift modes above model the time offset as a translation of a
+    fixed calibration along the velocity; but the relative pose of the two cameras also changes by the
+    attitude change over delta_t (a roll or pitch rate of 1 deg/s over 0.12 s is 0.12 deg = 2.3 thermal px at
+    19 mm / 17 um) and by the terrain relief seen from the baseline delta_t * V (0.36 m at 3 m/s: 1 px of
+    parallax between ground 2.5 m apart in height at 30 m). The POS has both camera poses; this uses them.
 
 Sign and axis conventions (both functions): delta_t = t_TIR - t_RGB (seconds). When delta_t_i - delta_t_std
 is positive the thermal frame was taken later than in the calibration pairs, so it sees ground that lies
@@ -52,6 +61,46 @@ def pos_shift_px(dt_i_s: float, dt_std_s: float, velocity_w: np.ndarray, R_wc: n
     d_w = (float(dt_i_s) - float(dt_std_s)) * np.asarray(velocity_w, np.float64).reshape(3)
     d_c = np.asarray(R_wc, np.float64).T @ d_w
     return float(d_c[1] / gsd_m), float(d_c[0] / gsd_m)
+
+
+def with_boresight(pose, nominal_mount, boresight_deg):
+    """CameraPose of the same camera (same projection centre) with boresight_deg (roll, pitch, yaw, deg) in
+    place of nominal_mount's (geometry.pose.Mounting): pose.R_wc = R_wb @ r_body_cam(nominal)."""
+    from levee_inspect.geometry.pose import CameraPose, Mounting
+
+    R_wb = np.asarray(pose.R_wc, np.float64) @ nominal_mount.r_body_cam().T
+    m = Mounting(tuple(nominal_mount.lever_arm_m), tuple(float(b) for b in boresight_deg))
+    return CameraPose(np.asarray(pose.center_w, np.float64), R_wb @ m.r_body_cam())
+
+
+def pose_homography(cam_t, pose_t, cam_r, pose_r, dsm=None, ground_z: float | None = None, n: int = 9) -> np.ndarray:
+    """(3, 3) thermal px -> RGB px of one frame from its own two poses (thermal at t_TIR, RGB at t_RGB): the
+    thermal rays of an n x n grid of pixels meet the DSM (geometry.georef.ground_points), the hits are
+    projected into the RGB camera and a homography is fitted to them (least squares), so relief bends it by
+    its best plane. Rays that miss the DSM (or every ray, without one) meet the plane z = ground_z (default:
+    the median height of the hits). ValueError when there is neither a hit nor ground_z."""
+    import cv2
+
+    from levee_inspect.geometry.georef import ground_points
+
+    if n < 2:
+        raise ValueError("n must be >= 2")
+    u, v = np.meshgrid(np.linspace(0, cam_t.width - 1, n), np.linspace(0, cam_t.height - 1, n))
+    uv = np.stack([u.ravel(), v.ravel()], axis=1)
+    pts = ground_points(cam_t, pose_t, uv, dsm) if dsm is not None else np.full((len(uv), 3), np.nan)
+    miss = ~np.isfinite(pts).all(axis=1)
+    if miss.any():
+        z = ground_z if ground_z is not None else (float(np.median(pts[~miss, 2])) if (~miss).any() else None)
+        if z is None:
+            raise ValueError("no thermal ray meets the DSM and no ground_z was given")
+        d = pose_t.cam_to_world_dirs(cam_t.rays(uv[miss]))
+        t = (z - pose_t.center_w[2]) / d[:, 2]
+        pts[miss] = pose_t.center_w + t[:, None] * d
+    q, _ = cam_r.project(pose_r.world_to_cam(pts))
+    H, _ = cv2.findHomography(uv.astype(np.float64), q.astype(np.float64), 0)
+    if H is None:
+        raise ValueError("degenerate geometry: no homography through the ground points")
+    return H / H[2, 2]
 
 
 def shifted_homography(H: np.ndarray, d_m: float, d_n: float) -> np.ndarray:

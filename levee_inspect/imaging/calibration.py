@@ -255,6 +255,60 @@ def _calibrate_pair(row: dict, info: dict, lidar_dir: Path | None,
     return rec, None, None
 
 
+def fit_boresight(samples: list[tuple[dict, np.ndarray, np.ndarray]], info: dict,
+                  lidar_dir: Path | None) -> dict | None:
+    """The thermal boresight (roll, pitch, yaw, deg) that explains the measured pairs through their own
+    poses: for each (row, thermal px (N, 2), full-res RGB px (N, 2)), the thermal rays from the frame's
+    POS pose with the trial boresight meet the DSM (or the ground plane under the camera) and are projected
+    into the RGB pose at t_RGB; least squares over every pair's points (thermal px). Unlike the pooled
+    homography, it removes each pair's own attitude change and motion over delta_t (the poses carry them),
+    so the per-frame "pose" model of the align stage can use it. Returns {boresight_deg, rms_px, n} or None."""
+    from scipy.optimize import least_squares
+
+    from levee_inspect.geometry.georef import ground_points
+    from levee_inspect.geometry.pose import Mounting
+    from levee_inspect.geometry.timeoffset import with_boresight
+
+    if not samples:
+        return None
+    nominal = Mounting.from_dict(info.get("thermal_mount"))
+    dsm = None
+    if lidar_dir is not None:
+        from levee_inspect.io.artifacts.lidar import read_rasters
+
+        dsm = read_rasters(lidar_dir)["dsm_m"]
+    g_ratio = _g_ratio(info)
+    prepared = []
+    for row, pts_t, pts_r in samples:
+        cam_t, cam_r, pt, pr = _poses(row, info)
+        prepared.append((cam_t, cam_r, pt, pr, np.asarray(pts_t, np.float64), np.asarray(pts_r, np.float64),
+                         ground_z_under(row, lidar_dir)))
+
+    def hits(cam_t, pose, uv, z0):
+        g = ground_points(cam_t, pose, uv, dsm) if dsm is not None else np.full((len(uv), 3), np.nan)
+        miss = ~np.isfinite(g).all(axis=1)
+        if miss.any():
+            d = pose.cam_to_world_dirs(cam_t.rays(uv[miss]))
+            g[miss] = pose.center_w + ((z0 - pose.center_w[2]) / d[:, 2])[:, None] * d
+        return g
+
+    def residual(b):
+        out = []
+        for cam_t, cam_r, pt, pr, uv_t, uv_r, z0 in prepared:
+            q, _ = cam_r.project(pr.world_to_cam(hits(cam_t, with_boresight(pt, nominal, b), uv_t, z0)))
+            out.append(((q - uv_r) * g_ratio).ravel())
+        return np.concatenate(out)
+
+    b0 = np.asarray(nominal.boresight_deg, np.float64)
+    r0 = residual(b0)
+    if not np.isfinite(r0).all():  # a ray parallel to the ground plane: no fit (the stage keeps the nominal)
+        return None
+    sol = least_squares(residual, b0, x_scale=0.1, loss="soft_l1", f_scale=2.0)
+    r = residual(sol.x).reshape(-1, 2)
+    return {"boresight_deg": [float(v) for v in sol.x], "rms_px": float(np.sqrt(np.mean((r ** 2).sum(axis=1)))),
+            "n": int(len(r))}
+
+
 def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, cfg: ExtrinsicsConfig) -> dict:
     """Pool the inliers of cfg.n_pairs matched pairs into one thermal->full-res-RGB transform.
     Returns a JSON-able dict (H_thermal_to_rgb, delta_t_std_s, pairs, residuals, fallbacks)."""
@@ -276,6 +330,7 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
     with ThreadPoolExecutor(max_workers=max(1, min(len(chosen), _pair_threads()))) as pool:
         results = list(pool.map(lambda i: _calibrate_pair(rows[i], info, lidar_dir, cfg), chosen))
     pairs = [r[0] for r in results]
+    set_rows = [rows[i] for i, r in zip(chosen, results, strict=True) if r[1] is not None]
     sets = [r[1] for r in results if r[1] is not None]
     set_dev = [r[2] for r in results if r[1] is not None]
     fallbacks: list[dict] = []
@@ -305,6 +360,7 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
                 fallbacks.append({"step": "consensus", "ok": True,
                                   "reasons": [f"dropped {len(sets) - len(keep)} pair(s) disagreeing with the others"]})
                 sets = [sets[k] for k in keep]
+                set_rows = [set_rows[k] for k in keep]
                 H = pooled_least_squares(sets, model=cfg.model)
                 pts_t = np.concatenate([s[0] for s in sets])
                 pts_r = np.concatenate([s[1] for s in sets])
@@ -317,6 +373,10 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         else:
             fallbacks.append({"step": "pooled", "ok": False, "reasons": reasons})
             H = None
+    boresight = None
+    if H is not None:
+        # the same pairs, explained through their own poses (the align stage's per-frame "pose" model)
+        boresight = fit_boresight([(r, s[0], s[1]) for r, s in zip(set_rows, sets, strict=True)], info, lidar_dir)
     if H is None:
         mid = rows[len(rows) // 2]
         H = prior_homography(mid, info, lidar_dir)
@@ -332,4 +392,11 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         "fallbacks": fallbacks,
         "residual_px": residual,
         "ok": method != "prior",
+        # thermal boresight (deg) fitted to the pairs through their own poses; the rig's nominal one for
+        # the prior; None when measured pairs gave no fit (the align stage's time_offset "pose" uses it and,
+        # without it, shifts H as "pos" does)
+        "thermal_boresight_deg": (boresight["boresight_deg"] if boresight else
+                                  list((info.get("thermal_mount") or {}).get("boresight_deg", [0.0, 0.0, 0.0]))
+                                  if method == "prior" else None),
+        "boresight_fit": boresight,
     }

@@ -27,7 +27,10 @@ from levee_inspect.pipeline import FrameStage
 
 
 class AlignConfig(StageConfig):
-    time_offset: Literal["pos", "eq4", "none"] = Field("pos", description="eq. 4 of the paper, POS velocity, or off")
+    time_offset: Literal["pos", "eq4", "none", "pose"] = Field(
+        "pos", description="eq. 4 of the paper, POS velocity, or off (a shift of the calibrated H); pose: each "
+                           "frame's own thermal and RGB poses with the calibrated boresight, through the DSM "
+                           "(geometry.timeoffset.pose_homography; the attitude change over delta_t included)")
     lidar_view: Literal["ortho", "direct"] = Field("ortho", description="which LiDAR image rank uses")
     direct_too: bool = Field(False, description="also render the direct projection (for comparison)")
     rgb_jpeg_quality: int = Field(90, ge=50, le=100)
@@ -52,7 +55,8 @@ class Align(FrameStage):
         )
         from levee_inspect.geometry.camera import CameraModel
         from levee_inspect.geometry.georef import ground_points
-        from levee_inspect.geometry.pose import CameraPose
+        from levee_inspect.geometry.pose import CameraPose, Mounting
+        from levee_inspect.geometry.timeoffset import pose_homography, with_boresight
         from levee_inspect.io.rgb import read_rgb_near_gsd
 
         row = ingest_art.read_frame_table(inputs["frames"])[frame_id]
@@ -68,13 +72,27 @@ class Align(FrameStage):
         g = ground_points(cam_t, pose_t, np.array([[cam_t.cx, cam_t.cy]]), dsm)[0]
         agl = float(pose_t.center_w[2] - g[2]) if np.isfinite(g).all() else float(row["center_w"][2])
         gsd = cam_t.gsd_m(agl)
-        shift = time_offset_shift_px(self.config.time_offset, row["delta_t_s"], ext["delta_t_std_s"],
+        mode = self.config.time_offset
+        boresight = ext.get("thermal_boresight_deg")
+        # pose needs the boresight the extrinsics stage fits; without it (a rig file's H) the POS shift
+        frame_model = "pos (no calibrated boresight)" if mode == "pose" and boresight is None else mode
+        # the shift of the shift modes (recorded in pose mode too: the compensation eq. 4 would apply)
+        shift = time_offset_shift_px("pos" if mode == "pose" else mode, row["delta_t_s"], ext["delta_t_std_s"],
                                      row["speed_mps"], row["yaw_deg"], row["velocity_w"], row["R_wc"], gsd)
         has_rgb = row["rgb_path"] is not None
         view = self.config.lidar_view
         red = 1
         if has_rgb:
-            H_i = frame_homography(extrinsics_art.thermal_to_rgb_h(ext), shift)  # thermal px -> full-res RGB px
+            H_i = None
+            if frame_model == "pose":
+                pose_b = with_boresight(pose_t, Mounting.from_dict(info["thermal_mount"]), boresight)
+                try:
+                    H_i = pose_homography(cam_t, pose_b, cam_r, pose_r, dsm,
+                                          ground_z=float(g[2]) if np.isfinite(g).all() else None)
+                except ValueError:  # no ray meets the DSM: the shifted calibration instead
+                    frame_model = "pos (no DSM under the frame)"
+            if H_i is None:
+                H_i = frame_homography(extrinsics_art.thermal_to_rgb_h(ext), shift)  # thermal px -> full-res RGB px
             bgr, red, _f = read_rgb_near_gsd(row["rgb_path"], info["thermal_cam"], info["rgb_cam"])
             M = scale_h(1.0 / red) @ H_i
             crop = cv2.warpPerspective(bgr, M, (cam_t.width, cam_t.height),
@@ -82,7 +100,7 @@ class Align(FrameStage):
             align_art.write_rgb_crop(out_dir, crop, self.config.rgb_jpeg_quality)
         else:
             # a thermal-only payload: no RGB crop, and the LiDAR seen through the thermal pose
-            shift, H_i, view = np.zeros(2), np.eye(3), "direct"
+            shift, H_i, view, frame_model = np.zeros(2), np.eye(3), "direct", "none (no RGB)"
         k = self.config.lidar_step_px
         vv, uu = np.mgrid[0:cam_t.height:k, 0:cam_t.width:k]
         sub = vv.shape
@@ -106,7 +124,7 @@ class Align(FrameStage):
         inten8 = align_art.upsample_cells(out["intensity8_cells"], k, shp)
         void = align_art.upsample_cells(out["void_cells"], k, shp) > 0.5
         meta = {"gsd_m": gsd, "agl_m": agl, "shift_px": [float(shift[0]), float(shift[1])],
-                "H_i": H_i.tolist(), "rgb_reduce": red, "rgb": has_rgb, "void_fraction": float(void.mean()),
+                "H_i": H_i.tolist(), "frame_model": frame_model, "rgb_reduce": red, "rgb": has_rgb, "void_fraction": float(void.mean()),
                 "lidar_coverage": float(np.isfinite(inten8).mean()),
                 # lidar | dem | flat: without LiDAR the rank stage uses the thermal evidence alone
                 "surface": lidar_art.read_grid(inputs["lidar"]).get("surface", "lidar")}

@@ -51,3 +51,97 @@ def test_shifted_homography():
 def test_bad_gsd_raises():
     with pytest.raises(ValueError):
         eq4_shift_px(0.1, 0.0, 3.0, 0.0, 0.0)
+
+
+# ---- the per-frame "pose" model --------------------------------------------------------------
+
+def _rig():
+    from levee_inspect.geometry.camera import CameraModel
+    from levee_inspect.geometry.pose import Mounting
+
+    cam_t = CameraModel(640, 512, 19e-3, 17e-6, 319.5, 255.5)
+    cam_r = CameraModel(1563, 1042, 16e-3, 14.96e-6, 781.0, 520.5)
+    return cam_t, cam_r, Mounting((0.06, 0.0, 0.10)), Mounting((0.0, 0.0, 0.12))
+
+
+def _flat(z, size=400.0, cell=0.5):
+    from levee_inspect.geometry.rasters import Raster
+
+    n = int(size / cell)
+    return Raster(np.full((n, n), z, dtype=np.float32), -size / 2, size / 2, cell)
+
+
+def test_with_boresight_equals_the_pose_built_with_that_mount():
+    from levee_inspect.geometry.pose import Mounting
+    from levee_inspect.geometry.timeoffset import with_boresight
+
+    _, _, m_nom, _ = _rig()
+    imu = np.array([1.0, 2.0, 30.0])
+    nominal = CameraPose.from_pos(imu, 1.2, -2.0, 37.0, m_nom)
+    b = (-0.2, 0.3, 0.8)
+    want = CameraPose.from_pos(imu, 1.2, -2.0, 37.0, Mounting(m_nom.lever_arm_m, b))
+    got = with_boresight(nominal, m_nom, b)
+    assert np.allclose(got.R_wc, want.R_wc, atol=1e-12) and np.allclose(got.center_w, want.center_w)
+
+
+def test_pose_homography_on_flat_ground_is_the_plane_homography():
+    from levee_inspect.geometry.alignment import apply_h, ground_homography
+    from levee_inspect.geometry.timeoffset import pose_homography
+
+    cam_t, cam_r, m_t, m_r = _rig()
+    pt = CameraPose.from_pos(np.array([0.36, 0.0, 30.0]), 0.9, -1.5, 90.0, m_t)  # 0.12 s later at 3 m/s
+    pr = CameraPose.from_pos(np.zeros(3) + [0, 0, 30.0], 0.8, -1.4, 90.0, m_r)
+    H = pose_homography(cam_t, pt, cam_r, pr, _flat(0.0))
+    H_plane = ground_homography(cam_t, pt, cam_r, pr, 0.0)
+    uv = np.array([[0.0, 0.0], [639.0, 511.0], [319.5, 255.5], [100.0, 400.0]])
+    assert np.abs(apply_h(H, uv) - apply_h(H_plane, uv)).max() < 1e-3
+    # no DSM: the plane ground_z; neither: a one-line error
+    assert np.abs(apply_h(pose_homography(cam_t, pt, cam_r, pr, None, ground_z=0.0), uv) - apply_h(H_plane, uv)).max() < 1e-3
+    with pytest.raises(ValueError):
+        pose_homography(cam_t, pt, cam_r, pr, None)
+
+
+def test_pose_homography_follows_an_attitude_change_the_shift_modes_cannot():
+    # the same position, the thermal exposure 0.12 deg of roll later: the thermal centre's ground moves by
+    # fx tan(0.12 deg) = 1117.6 * 0.0020944 = 2.34 thermal px across the track (image x), which no shift of
+    # a fixed calibration along the velocity (zero here) reproduces
+    from levee_inspect.geometry.alignment import apply_h
+    from levee_inspect.geometry.timeoffset import pose_homography
+
+    cam_t, cam_r, m_t, m_r = _rig()
+    imu = np.array([0.0, 0.0, 30.0])
+    pr = CameraPose.from_pos(imu, 0.0, 0.0, 0.0, m_r)
+    H0 = pose_homography(cam_t, CameraPose.from_pos(imu, 0.0, 0.0, 0.0, m_t), cam_r, pr, _flat(0.0))
+    H1 = pose_homography(cam_t, CameraPose.from_pos(imu, 0.12, 0.0, 0.0, m_t), cam_r, pr, _flat(0.0))
+    c = np.array([[319.5, 255.5]])
+    g_ratio = (14.96e-6 / 16e-3) / (17e-6 / 19e-3)  # RGB px -> thermal px
+    d = (apply_h(H1, c) - apply_h(H0, c))[0] * g_ratio
+    # the lever arm (0.10 m down) turns with the roll too: 0.10 * 0.0020944 = 0.2 mm, negligible
+    assert abs(d[0]) == pytest.approx(1117.647 * np.tan(np.radians(0.12)), rel=0.01)
+    assert abs(d[1]) < 0.01
+
+
+def test_pose_homography_bends_with_relief_by_its_best_plane():
+    # a 3 m step under half the frame seen from a 0.42 m baseline (0.36 m of flight + the 0.06 m lever arm),
+    # the RGB camera 29.88 m above the low ground: parallax 1117.6 * 0.42 * (1/26.88 - 1/29.88) = 1.75 thermal
+    # px between the two heights; the fitted homography sits between them
+    from levee_inspect.geometry.alignment import apply_h
+    from levee_inspect.geometry.rasters import Raster
+    from levee_inspect.geometry.timeoffset import pose_homography
+
+    cam_t, cam_r, m_t, m_r = _rig()
+    z = np.zeros((800, 800), dtype=np.float32)
+    z[:, 400:] = 3.0  # east half raised
+    dsm = Raster(z, -200.0, 200.0, 0.5)
+    pt = CameraPose.from_pos(np.array([0.0, 0.36, 30.0]), 0.0, 0.0, 0.0, m_t)  # flying north
+    pr = CameraPose.from_pos(np.array([0.0, 0.0, 30.0]), 0.0, 0.0, 0.0, m_r)
+    H = pose_homography(cam_t, pt, cam_r, pr, dsm)
+    H_low = pose_homography(cam_t, pt, cam_r, pr, _flat(0.0))
+    H_high = pose_homography(cam_t, pt, cam_r, pr, _flat(3.0))
+    g_ratio = (14.96e-6 / 16e-3) / (17e-6 / 19e-3)
+    c = np.array([[319.5, 255.5]])
+    gap = np.linalg.norm(apply_h(H_high, c) - apply_h(H_low, c)) * g_ratio
+    assert gap == pytest.approx(1117.647 * 0.42 * (1 / 26.88 - 1 / 29.88), rel=0.01)
+    e_low = np.linalg.norm(apply_h(H, c) - apply_h(H_low, c)) * g_ratio
+    e_high = np.linalg.norm(apply_h(H, c) - apply_h(H_high, c)) * g_ratio
+    assert e_low > 0.2 * gap and e_high > 0.2 * gap and e_low + e_high == pytest.approx(gap, rel=0.05)
