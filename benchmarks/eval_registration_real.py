@@ -366,7 +366,8 @@ def m2ed(args) -> None:
 def simflight(args) -> None:
     """register_dense on a simulated flight (default: the committed sample_data) against its truth: ingest in a
     scratch cache, then every `--every`-th thermal frame: the true thermal->RGB map (true exposure pose with the TRUE
-    boresight, the RGB pose, the truth DSM; a homography through a 9 x 9 grid), the stage's prior
+    boresight, the RGB pose at t_RGB: the true one rebuilt from `--scene` when given (eval_alignment.true_rgb_poses),
+    else the POS one, which carries the POS error; the truth DSM; a homography through a 9 x 9 grid), the stage's prior
     (calibration.prior_homography, nominal mount) and the dense result, corner and centre errors in thermal px."""
     import csv
     import subprocess
@@ -375,12 +376,13 @@ def simflight(args) -> None:
     import cv2
     import yaml
 
+    from levee_inspect.geometry.alignment import apply_h as _apply_h
     from levee_inspect.geometry.camera import CameraModel
     from levee_inspect.geometry.georef import ground_points
     from levee_inspect.geometry.pose import CameraPose, Mounting
     from levee_inspect.geometry.rasters import Raster
     from levee_inspect.imaging.calibration import prior_homography, thermal_gray
-    from levee_inspect.imaging.dense_registration import _apply_h, corner_error, register_dense
+    from levee_inspect.imaging.dense_registration import corner_error, register_dense
 
     cv2.setNumThreads(1)
     flight = Path(args.flight)
@@ -397,6 +399,14 @@ def simflight(args) -> None:
     dj = json.loads((truth / "dsm.json").read_text())
     dsm = Raster(np.load(truth / "dsm.npy"), dj["x0_m"] - dj["res_m"] / 2, dj["y0_m"] + dj["res_m"] / 2, dj["res_m"])
     mount = Mounting(tuple(info["thermal_mount"]["lever_arm_m"]), tuple(text["thermal_boresight_true_deg"]))
+    rgb_true = None
+    if args.scene:
+        sys.path.insert(0, str(REPO / "benchmarks"))
+        from eval_alignment import true_rgb_poses
+
+        with open(truth / "frames.csv", newline="") as fh:
+            rgb_true = true_rgb_poses(args.scene, [t for t in csv.DictReader(fh) if Path(t["file"]).stem in rows],
+                                      Mounting.from_dict(info.get("rgb_mount")))
     w, h = cam_t.width, cam_t.height
     g = np.stack(np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 9)), -1).reshape(-1, 2)
     ctr = np.array([[cam_t.cx, cam_t.cy]])
@@ -409,7 +419,8 @@ def simflight(args) -> None:
             row = rows[stem]
             pose_true = CameraPose.from_pos(np.array([float(t["imu_x_m"]), float(t["imu_y_m"]), float(t["imu_z_m"])]),
                                             float(t["roll_deg"]), float(t["pitch_deg"]), float(t["yaw_deg"]), mount)
-            pose_r = CameraPose(np.asarray(row["rgb_center_w"]), np.asarray(row["rgb_R_wc"]))
+            pose_r = (rgb_true[stem] if rgb_true is not None else
+                      CameraPose(np.asarray(row["rgb_center_w"]), np.asarray(row["rgb_R_wc"])))
             q, _ = cam_r.project(pose_r.world_to_cam(ground_points(cam_t, pose_true, g, dsm)))
             ok = np.all(np.isfinite(q), 1)
             Ht, _ = cv2.findHomography(g[ok], q[ok], 0)
@@ -537,6 +548,8 @@ def main(argv=None) -> int:
     sp = sub.add_parser("simflight", help="register_dense on a simulated flight against its truth")
     sp.add_argument("--flight", default=str(REPO / "sample_data"))
     sp.add_argument("--every", type=int, default=3)
+    sp.add_argument("--scene", default=None, help="the scene YAML the flight was simulated from (e.g. "
+                                                  "configs/scenes/sample.yaml): the truth uses the true RGB pose")
     sp.add_argument("--out", default=None)
     fp = sub.add_parser("figures")
     fp.add_argument("eval_json")
