@@ -8,6 +8,12 @@ Public API
 ----------
 PlumeConfig                                   the `plume` stage's settings (configs/base.yaml)
 work_grid(bounds, cell_m) -> OrthoGrid        the coarse working grid over the ortho mosaic's bounds
+ground_on_grid(dsm, grid) -> (z (rows, cols) float32, z_lo, z_hi, z_med)
+    the DSM at the working grid's cell centres and the DSM's height range and median
+sample_frames(grid, z, cam, frames, z_lo, z_hi, z_med, boresight_rotvec_deg=None) -> [FrameSamples]
+    every frame (center_w, R_wc, image) through the thermal camera's own pose, with the ortho
+    stage's boresight correction when it fitted one (the same poses as the mosaic), windowed to
+    the grid cells it can see, sampled with sample_frame
 sample_frame(grid, z, view, image, gsd_m) -> FrameSamples
     every grid cell the frame sees (inverse mapping as in geometry/ortho.py), with the frame's
     value there (box-averaged to the cell) and the off-nadir tan^2
@@ -23,10 +29,16 @@ water_from_dem(z, values, cell_m, cfg) -> (mask, info)
     cells within cfg.dem_band_m of the DEM's low level, smooth and connected
 water_from_lidar(water_cells) -> (mask, info)
     LiDAR water cells (voids, class 9, dark / sparse returns) resampled onto the grid, cleaned
+select_water(cfg, rasters, surface, grid, z, values, covered) -> (mask, info)
+    the water mask by cfg.water_source (rule 3; a source without evidence falls through to the
+    next, said in info["tried_first"]), info with the water's level median and spread
 find_plumes(values, water, cell_m, polarity, cfg) -> (labels int32, [dict])
     the plumes and their statistics (see find_plumes)
 outline_cells(mask) -> (N, 2) float (row, col) of the component's simplified outer contour
 frames_seen(cells, samples, winner) -> (frames [(index, share)], best index)
+area_records(found, labels, grid, z, z_med, samples, winner, stems, crs_wkt, water_source, cfg, kind)
+    -> [dict]  one plumes.json area record per plume of find_plumes (io/artifacts/plume.py):
+    outline in the flight CRS and WGS84, point, statistics, frames, urgency
 
 Rule (defaults in PlumeConfig):
   1. Working grid: the ortho mosaic's bounds at cell_m (10 cm: a plume of a few m2 is hundreds
@@ -103,6 +115,46 @@ def work_grid(bounds, cell_m: float) -> OrthoGrid:
     return OrthoGrid.for_bounds(bounds, cell_m)
 
 
+def ground_on_grid(dsm, grid: OrthoGrid) -> tuple[np.ndarray, float, float, float]:
+    """(z: the DSM (a geometry.rasters.Raster) bilinear at the grid's cell centres, the DSM's
+    lowest, highest and median finite height)."""
+    from levee_inspect.geometry.ortho import resample_to_grid
+
+    z = resample_to_grid(dsm, grid, "bilinear")
+    st = dsm.finite_stats()
+    z_lo, z_hi, z_med = float(st[0]), float(st[1]), float(st[2]) if len(st) > 2 else float(np.nanmedian(z))
+    return z, z_lo, z_hi, z_med
+
+
+def _no_samples() -> FrameSamples:
+    return FrameSamples(np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32))
+
+
+def sample_frames(grid: OrthoGrid, z: np.ndarray, cam, frames, z_lo: float, z_hi: float, z_med: float,
+                  boresight_rotvec_deg=None, margin_m: float = 0.5) -> list[FrameSamples]:
+    """One FrameSamples per frame of `frames`, an iterable of (center_w (3,), R_wc (3, 3), image)
+    (read lazily: one image is held at a time). The pose is the thermal camera's own, R_wc @ R_b
+    with R_b the ortho stage's boresight correction (rotation vector in degrees; None: none), so
+    the cells are the ones the mosaic put the frame on; the frame is sampled inside the grid
+    window it can see between z_lo and z_hi (geometry.ortho.frame_window, margin_m), with its
+    ground sample distance at the DSM's median height z_med. A frame that sees no cell gets
+    empty samples."""
+    import cv2
+
+    from levee_inspect.geometry.ortho import ThermalPoseView, frame_window
+    from levee_inspect.geometry.pose import CameraPose
+
+    rv = [0.0, 0.0, 0.0] if boresight_rotvec_deg is None else boresight_rotvec_deg
+    R_b = cv2.Rodrigues(np.deg2rad(np.asarray(rv, float)))[0]
+    out = []
+    for center_w, R_wc, img in frames:
+        view = ThermalPoseView(cam, CameraPose(np.asarray(center_w), np.asarray(R_wc) @ R_b))
+        gsd = max(float(center_w[2]) - z_med, 0.1) / float(cam.fx)
+        win = frame_window(view, cam, grid, z_lo, z_hi, margin_m)
+        out.append(sample_frame(grid, z, view, img, gsd, win) if win is not None else _no_samples())
+    return out
+
+
 def _box_nan(image: np.ndarray, k: int) -> np.ndarray:
     """Box mean of a float image over k x k pixels, NaN pixels left out (NaN where all are)."""
     import cv2
@@ -133,7 +185,7 @@ def sample_frame(grid: OrthoGrid, z: np.ndarray, view, image: np.ndarray, gsd_m:
     with np.errstate(invalid="ignore"):
         sel = front & (dz < 0) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
     if not sel.any():
-        return FrameSamples(np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32))
+        return _no_samples()
     k = max(1, int(round(grid.cell_m / max(float(gsd_m), 1e-6))))
     src = _box_nan(image, k)
     val = cv2.remap(src, np.where(sel, u, -1).astype(np.float32), np.where(sel, v, -1).astype(np.float32),
@@ -276,6 +328,47 @@ def water_from_lidar(water_cells: np.ndarray, covered: np.ndarray, cell_m: float
     return water, {"source": "lidar", "water_m2": float(water.sum() * cell_m * cell_m)}
 
 
+def select_water(cfg: PlumeConfig, rasters: dict, surface: str, grid: OrthoGrid, z: np.ndarray,
+                 values: np.ndarray, covered: np.ndarray) -> tuple[np.ndarray, dict]:
+    """The water mask by cfg.water_source (rule 3). auto: the LiDAR water cells (rasters: the lidar
+    stage's dsm_m, intensity, count, void ... rasters, read as imaging.polarity.water_raster does)
+    when the surface is "lidar", else a DEM's low area when it is "dem", else the thermal rule; a
+    source without evidence falls through to the next, recorded in info["tried_first"]. With at
+    least 10 covered water cells, info also has the water's level_median and spread (water_stats)."""
+    water, info = _water(cfg, rasters, surface, grid, z, values, covered)
+    if (water & covered).sum() >= 10:
+        _d, _b, lvl, spr = water_stats(values, water & covered, grid.cell_m, cfg)
+        info.update(level_median=lvl, spread=spr, level="local median over plume.background_m")
+    return water, info
+
+
+def _water(c: PlumeConfig, rasters, surface, grid, z, values, covered):
+    from levee_inspect.geometry.ortho import resample_to_grid
+    from levee_inspect.geometry.rasters import Raster
+    from levee_inspect.imaging.polarity import water_raster
+
+    g = rasters["dsm_m"]
+    src = c.water_source
+    tried = []
+    if src in ("auto", "lidar") and surface == "lidar":
+        wl = water_raster(rasters, c.lidar_window_m, c.lidar_ratio).astype(np.float32)
+        on = resample_to_grid(Raster(wl, g.x0, g.y0, g.cell_m, g.crs), grid, "nearest") > 0.5
+        water, info = water_from_lidar(on, covered, grid.cell_m, c)
+        if water.any() or src == "lidar":
+            return water, info
+        tried.append(f"lidar: {float((on & covered).sum()) * grid.cell_m ** 2:.1f} m2 of LiDAR water cells in "
+                     f"view, no body of {c.min_water_m2:g} m2")
+    if src in ("auto", "dem") and surface == "dem":
+        water, info = water_from_dem(z, values, grid.cell_m, c)
+        if water.any() or src == "dem":
+            return water, info
+        tried.append("dem: no low area")
+    water, info = water_from_thermal(values, grid.cell_m, c)
+    if tried:
+        info["tried_first"] = tried
+    return water, info
+
+
 def water_background(values: np.ndarray, water: np.ndarray, cell_m: float, window_m: float,
                      block_m: float = 2.0) -> np.ndarray:
     """The water's local level: the median of the water cells in block_m blocks, then the median of
@@ -414,6 +507,42 @@ def frames_seen(cells: np.ndarray, samples: list[FrameSamples], winner: np.ndarr
     w = w[w >= 0]
     best = int(np.bincount(w).argmax()) if len(w) else -1
     return out, best
+
+
+def area_records(found: list[dict], labels: np.ndarray, grid: OrthoGrid, z: np.ndarray, z_med: float,
+                 samples: list[FrameSamples], winner: np.ndarray, stems: list[str], crs_wkt: str,
+                 water_source: str, cfg: PlumeConfig, kind: str) -> list[dict]:
+    """One area record per plume of find_plumes (labels k = found[k - 1]), the plumes.json schema
+    of io/artifacts/plume.py: its point (the plume's cell, at the grid's height there, z_med where
+    that is NaN) and simplified outline in the flight CRS and in WGS84 (the ring closed), its
+    statistics rounded, the frames that see it (stems: the names of samples' frames, in order)
+    and the one winning most of it, water_source, urgency high from cfg.high_area_m2."""
+    from levee_inspect.geometry.georef import to_wgs84
+
+    areas = []
+    for k, d in enumerate(found, start=1):
+        m = labels == k
+        seen, best = frames_seen(np.flatnonzero(m), samples, winner)
+        rc = outline_cells(m)
+        ring_xy = grid.xy_of(rc[:, 0], rc[:, 1]) if len(rc) else np.zeros((0, 2))
+        pt = grid.xy_of(*d["cell"])
+        zc = float(z[d["cell"]]) if np.isfinite(z[d["cell"]]) else z_med
+        lon, lat, _ = to_wgs84(crs_wkt, np.c_[np.r_[pt[None], ring_xy], np.zeros(len(ring_xy) + 1)])
+        ring_ll = [[float(a), float(b)] for a, b in zip(lon[1:], lat[1:], strict=True)]
+        if ring_ll:
+            ring_ll.append(list(ring_ll[0]))
+        areas.append({
+            "rank": k, "area_id": f"plume_{k:02d}", "kind": kind, "sign": d["sign"],
+            "center_w": [float(pt[0]), float(pt[1]), zc], "lon_deg": float(lon[0]), "lat_deg": float(lat[0]),
+            "outline_w": [[float(x), float(y)] for x, y in ring_xy], "outline_lonlat": ring_ll,
+            "area_m2": round(d["area_m2"], 3), "contrast": round(d["contrast"], 3),
+            "peak_contrast": round(d["peak"], 3), "level": round(d["level"], 3),
+            "spread": round(d["spread"], 4), "excess_sigma": round(d["excess_sigma"], 3),
+            "score": round(d["score"], 3), "bank_m": round(d["bank_m"], 3),
+            "frames": [stems[i] for i, _s in seen], "frame_shares": [round(s, 3) for _i, s in seen],
+            "best_frame": stems[best] if best >= 0 else "", "water_source": water_source,
+            "urgency": "high" if d["area_m2"] >= cfg.high_area_m2 else "medium"})
+    return areas
 
 
 def plume_chip(values: np.ndarray, labels: np.ndarray, k: int, px: int = 192, margin: float = 0.5) -> np.ndarray | None:

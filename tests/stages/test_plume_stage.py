@@ -1,7 +1,8 @@
 """The flight-level water-plume detector (imaging/water_plume.py, stages/plume.py): synthetic
-mosaics with a water body and a plume at its bank; per-frame offset levelling; the export of the
-plume areas (GeoJSON / KML / report); and the stage on the 12-frame Devils River subset (real,
-non-radiometric; marked `shared`).
+mosaics with a water body and a plume at its bank; per-frame offset levelling; the steps the stage
+calls (frames sampled through ortho's poses and boresight fit, the water source chosen by evidence,
+the plumes.json area records); the export of the plume areas (GeoJSON / KML / report); and the
+stage on the 12-frame Devils River subset (real, non-radiometric; marked `shared`).
 
 Run as a script on a finished run folder to measure a run and draw the figure of docs/devils_river.md:
     python tests/stages/test_plume_stage.py RUN_OUT [--figure docs/img/devils_plume.png]
@@ -20,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from levee_inspect.geometry.camera import CameraModel
+from levee_inspect.geometry.rasters import Raster
 from levee_inspect.imaging import water_plume as wp
 
 REPO = Path(__file__).resolve().parents[2]
@@ -160,6 +163,151 @@ def test_export_writes_plumes_as_their_own_kind(tmp_path):
     html = out["report"].read_text()
     assert 'id="plume-1"' in html and 'id="area-1"' in html and "Water plumes" in html
     assert "deg C against" not in html
+
+
+# --------------------------------------------------------------------- the steps the stage calls:
+# frames through ortho's poses, the water source by evidence, the plumes.json area records
+
+X0, Y0 = 500000.0, 4000030.0  # EPSG:32652, the sample flight's zone
+CRS = "EPSG:32652"
+
+
+def _grid(shape=(300, 220)):
+    return wp.work_grid((X0, Y0 - shape[0] * CELL, X0 + shape[1] * CELL, Y0), CELL)
+
+
+def _lidar(water: np.ndarray | None, shape=(300, 220), cell: float = 0.5) -> dict:
+    """LiDAR rasters at `cell` over the grid: every cell returns alike, except voids (no return)
+    where `water` (on the working grid) is."""
+    k = int(round(cell / CELL))
+    nr, nc = shape[0] // k, shape[1] // k
+    void = np.zeros((nr, nc), bool) if water is None else water[: nr * k, : nc * k].reshape(nr, k, nc, k).all(axis=(1, 3))
+    count = np.where(void, 0, 10).astype(np.int32)
+    inten = np.where(void, np.nan, 0.5).astype(np.float32)
+
+    def r(a):
+        return Raster(a, X0, Y0, cell, CRS)
+
+    return {"dsm_m": r(np.zeros((nr, nc), np.float32)), "intensity": r(inten), "count": r(count),
+            "void": r(void), "water_count": r(np.zeros((nr, nc), np.int32))}
+
+
+def test_lidar_water_cells_are_the_water_when_the_surface_is_lidar():
+    cfg = wp.PlumeConfig()
+    v, water_true, _disc = _scene(seed=1)
+    grid = _grid()
+    covered = np.isfinite(v)
+    water, info = wp.select_water(cfg, _lidar(water_true), "lidar", grid, np.zeros(v.shape, np.float32), v, covered)
+    assert info["source"] == "lidar" and "tried_first" not in info
+    inside = (water & water_true).sum() / (water_true & covered).sum()
+    assert inside > 0.95 and (water & ~water_true).sum() < 0.02 * water_true.sum()
+    assert info["water_m2"] == pytest.approx(water.sum() * CELL ** 2)
+    # the water's level and spread come with the mask: the river is 10 +- 0.05
+    assert info["level_median"] == pytest.approx(10.0, abs=0.05) and 0 < info["spread"] < 0.2
+
+
+def test_a_source_without_evidence_falls_through_to_the_thermal_rule_and_says_so():
+    cfg = wp.PlumeConfig()
+    v, water_true, _disc = _scene(seed=2)
+    grid = _grid()
+    covered = np.isfinite(v)
+    z = np.zeros(v.shape, np.float32)
+    water, info = wp.select_water(cfg, _lidar(None), "lidar", grid, z, v, covered)
+    assert info["source"] == "thermal" and len(info["tried_first"]) == 1
+    assert info["tried_first"][0].startswith("lidar: 0.0 m2 of LiDAR water cells")
+    assert (water & water_true).sum() / (water_true & covered).sum() > 0.95
+    # asked for lidar only: no fall-through, an empty mask and no level
+    water, info = wp.select_water(cfg.model_copy(update={"water_source": "lidar"}), _lidar(None), "lidar", grid,
+                                  z, v, covered)
+    assert info["source"] == "lidar" and not water.any() and "level_median" not in info
+    # a DEM that does not reach under the mosaic has no low area: thermal, with the DEM's try recorded
+    _w, info = wp.select_water(cfg, _lidar(None), "dem", grid, np.full(v.shape, np.nan, np.float32), v, covered)
+    assert info["source"] == "thermal" and info["tried_first"] == ["dem: no low area"]
+    # a DEM 2 m lower under the river: the DEM's low area is the water
+    water, info = wp.select_water(cfg, _lidar(None), "dem", grid, np.where(water_true, -2.0, 0.0).astype(np.float32),
+                                  v, covered)
+    assert info["source"] == "dem" and (water == (water_true & covered)).mean() > 0.99
+    # water_source thermal ignores the LiDAR's water cells
+    _w, info = wp.select_water(cfg.model_copy(update={"water_source": "thermal"}), _lidar(water_true), "lidar",
+                               grid, z, v, covered)
+    assert info["source"] == "thermal" and "tried_first" not in info
+
+
+def test_area_records_carry_the_outline_in_both_crs_the_frames_and_the_urgency():
+    from levee_inspect.geometry.georef import to_wgs84
+
+    cfg = wp.PlumeConfig()
+    v, water_true, disc = _scene(plume=1.0, seed=3)
+    grid = _grid()
+    labels, found = wp.find_plumes(v, water_true & np.isfinite(v), CELL, "warm", cfg)
+    assert len(found) == 1
+    n = grid.rows * grid.cols
+    east = np.flatnonzero((np.arange(n) % grid.cols) >= 110)  # frame "b" sees the east half
+    samples = [wp.FrameSamples(np.arange(n), np.zeros(n, np.float32), np.ones(n, np.float32)),
+               wp.FrameSamples(east, np.zeros(east.size, np.float32), np.zeros(east.size, np.float32))]
+    _vals, winner = wp.compose(grid, samples)
+    z = np.full(v.shape, 3.0, np.float32)
+    z[labels == 1] = np.nan  # no height under the plume: the median height stands in
+    recs = wp.area_records(found, labels, grid, z, 7.5, samples, winner, ["a", "b"], CRS, "thermal",
+                           cfg.model_copy(update={"high_area_m2": 1e6}), kind="water_plume")
+    assert len(recs) == 1
+    a = recs[0]
+    assert (a["rank"], a["area_id"], a["kind"], a["sign"], a["water_source"]) == (1, "plume_01", "water_plume",
+                                                                                   "warm", "thermal")
+    assert a["urgency"] == "medium" and a["area_m2"] == round(found[0]["area_m2"], 3)
+    assert a["frames"] == ["a", "b"] and a["frame_shares"] == [1.0, 1.0] and a["best_frame"] == "b"
+    # the point: the plume's cell centre, at z_med; lon/lat its WGS84 position
+    r, c = found[0]["cell"]
+    assert a["center_w"] == pytest.approx([X0 + (c + 0.5) * CELL, Y0 - (r + 0.5) * CELL, 7.5])
+    lon, lat, _h = to_wgs84(CRS, [a["center_w"]])
+    assert (a["lon_deg"], a["lat_deg"]) == pytest.approx((lon[0], lat[0]), abs=1e-12)
+    # the outline: around the disc in the flight CRS, the same ring closed in lon/lat
+    ring = np.asarray(a["outline_w"])
+    tr, tc = np.nonzero(disc)
+    assert len(ring) >= 4 and abs(ring[:, 0].mean() - (X0 + (tc.mean() + 0.5) * CELL)) < 1.0
+    ll = a["outline_lonlat"]
+    assert len(ll) == len(ring) + 1 and ll[0] == ll[-1]
+    lon, lat, _h = to_wgs84(CRS, np.c_[ring, np.zeros(len(ring))])
+    np.testing.assert_allclose(np.asarray(ll[:-1]), np.c_[lon, lat], atol=1e-12)
+    high = wp.area_records(found, labels, grid, z, 7.5, samples, winner, ["a", "b"], CRS, "thermal",
+                           cfg.model_copy(update={"high_area_m2": 1.0}), kind="water_plume")
+    assert high[0]["urgency"] == "high"
+    assert wp.area_records([], labels * 0, grid, z, 7.5, samples, winner, ["a", "b"], CRS, "thermal", cfg,
+                           kind="water_plume") == []
+
+
+def _nadir_frame(x: float, y: float, h: float):
+    """A nadir camera at (x, y, h): image x east, image y south."""
+    R_wc = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])
+    img = np.tile(np.arange(160, dtype=np.float32), (128, 1))  # value = image column
+    return np.array([x, y, h]), R_wc, img
+
+
+def test_sample_frames_goes_through_the_boresight_correction_and_skips_frames_out_of_view():
+    cam = CameraModel(width=160, height=128, focal_m=0.01, pixel_size_m=17e-6, cx=79.5, cy=63.5)
+    grid = wp.work_grid((X0, Y0 - 30.0, X0 + 30.0, Y0), CELL)
+    z = np.zeros(grid.shape, np.float32)
+    cx, cy, h = X0 + 15.0, Y0 - 15.0, 20.0
+    frames = [_nadir_frame(cx, cy, h), _nadir_frame(X0 + 500.0, cy, h)]
+    plain = wp.sample_frames(grid, z, cam, iter(frames), 0.0, 0.0, 0.0)
+    zero = wp.sample_frames(grid, z, cam, iter(frames), 0.0, 0.0, 0.0, [0.0, 0.0, 0.0])
+    assert len(plain) == 2 and plain[1].idx.size == 0  # the second frame sees none of the grid
+    np.testing.assert_array_equal(plain[0].idx, zero[0].idx)
+    np.testing.assert_array_equal(plain[0].val, zero[0].val)
+    # the footprint: h x width / fx wide, centred under the camera; the value is the image column
+    xy = grid.xy_of(plain[0].idx // grid.cols, plain[0].idx % grid.cols)
+    width = h * cam.width / cam.fx
+    assert np.ptp(xy[:, 0]) == pytest.approx(width, abs=3 * CELL)
+    assert xy[:, 0].mean() == pytest.approx(cx, abs=CELL) and xy[:, 1].mean() == pytest.approx(cy, abs=CELL)
+    u = (xy[:, 0] - cx) / h * cam.fx + cam.cx
+    assert np.median(np.abs(plain[0].val - u)) < 0.5
+    # a 3 deg boresight about the camera's y axis (image down = south) turns the view east by
+    # h tan 3 deg: the corrected frame lands that far east on the grid
+    turned = wp.sample_frames(grid, z, cam, iter(frames[:1]), 0.0, 0.0, 0.0, [0.0, 3.0, 0.0])
+    xy_t = grid.xy_of(turned[0].idx // grid.cols, turned[0].idx % grid.cols)
+    shift = xy_t[:, 0].mean() - xy[:, 0].mean()
+    assert shift == pytest.approx(h * np.tan(np.deg2rad(3.0)), rel=0.1)
+    assert abs(xy_t[:, 1].mean() - xy[:, 1].mean()) < CELL
 
 
 # --------------------------------------------------------------------- the Devils River subset
