@@ -36,17 +36,37 @@ import numpy as np
 POLARITIES = ("cold", "warm")
 
 
+def local_median(values: np.ndarray, win: int) -> np.ndarray:
+    """Median of the win x win neighbourhood of every cell (edges replicated), of a non-negative
+    raster. Computed on 256 levels up to the positive values' 99.9th percentile (OpenCV's
+    constant-time histogram median): within 0.2 % of that level of the exact median, and
+    hundreds of times faster than scipy's rank filter on a 30 x 30 window (34 s on the full
+    preset's 2681 x 2002 LiDAR grid, against 0.1 s). Integer rasters of at most 255 levels
+    (return counts) come out exact."""
+    import cv2
+
+    a = np.asarray(values, dtype=np.float32)
+    pos = a[a > 0]
+    if not pos.size:
+        return np.zeros_like(a)
+    hi = float(np.percentile(pos, 99.9))
+    step = max(hi / 255.0, 1e-12)
+    if np.allclose(pos, np.rint(pos)) and hi <= 255:
+        step = 1.0  # integer levels: exact
+    q = np.clip(np.rint(a / step), 0, 255).astype(np.uint8)
+    win = max(3, int(win) | 1)
+    return cv2.medianBlur(q, win).astype(np.float32) * np.float32(step)
+
+
 def water_raster(rasters: dict, window_m: float = 5.0, ratio: float = 0.4) -> np.ndarray:
     """(rows, cols) bool on the LiDAR grid: void | class-9 returns | intensity or return count
     below ratio x its median over a window_m neighbourhood (see the module docstring)."""
-    from scipy.ndimage import median_filter
-
     inten = np.nan_to_num(np.asarray(rasters["intensity"].values, dtype=np.float32), nan=0.0)
     cnt = np.asarray(rasters["count"].values, dtype=np.float32)
     cell = float(rasters["intensity"].cell_m)
     win = max(3, int(round(window_m / cell)) | 1)
-    ref_i = median_filter(inten, size=win, mode="nearest")
-    ref_c = median_filter(cnt, size=win, mode="nearest")
+    ref_i = local_median(inten, win)
+    ref_c = local_median(cnt, win)
     dark = (ref_i > 0) & (inten < ratio * ref_i)
     sparse = (ref_c > 0) & (cnt < ratio * ref_c)
     void = np.asarray(rasters["void"].values, dtype=bool)

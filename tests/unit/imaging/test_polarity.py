@@ -170,3 +170,21 @@ def test_describe_says_weak_evidence_and_overrides():
     over = describe(strong, {"warm"})
     assert "Overridden by the config: enhance used polarity warm" in over[-1]
     assert describe(None) == []
+
+
+def test_local_median_matches_the_exact_rank_filter():
+    from scipy.ndimage import median_filter
+
+    from levee_inspect.imaging.polarity import local_median
+
+    rng = np.random.default_rng(3)
+    inten = rng.uniform(0.2, 0.45, (120, 150)).astype(np.float32)
+    inten[40:70, 50:90] = rng.uniform(0.0, 0.05, (30, 40))  # a dark (wet) patch
+    inten[rng.random(inten.shape) < 0.05] = 0.0  # empty cells
+    exact = median_filter(inten, size=15, mode="nearest")
+    fast = local_median(inten, 15)
+    step = np.percentile(inten[inten > 0], 99.9) / 255.0
+    assert np.abs(fast - exact).max() <= 0.51 * step + 1e-6  # one level of 256 at most
+    cnt = rng.integers(0, 60, (120, 150)).astype(np.float32)
+    assert np.array_equal(local_median(cnt, 15), median_filter(cnt, size=15, mode="nearest"))  # integer: exact
+    assert not local_median(np.zeros((10, 10), np.float32), 5).any()
