@@ -115,6 +115,9 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", type=Path, default=None)
     ap.add_argument("--figure-frames", type=int, default=6)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--bf16", action="store_true",
+                    help="also run every frame under bf16 autocast and report its IoU beside fp32 (issue 14: within "
+                         "0.5 points); on a CPU without native bf16 this is emulated and slow, but the numbers hold")
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
     ck = load_checkpoint(a.weights)
@@ -127,6 +130,8 @@ def main(argv=None) -> int:
         level = choose_threshold(_dataset(a.val_data, Path(tmp))) if a.val_data else 200
     seasons = _seasons(a.data)
     mets = {k: SegMetrics() for k in ("all", "summer", "winter")}
+    mets_bf16 = {k: SegMetrics() for k in ("all", "summer", "winter")}
+    t_bf16 = 0.0
     base = {k: SegMetrics() for k in ("all", "summer", "winter")}
     sizes: dict = {}
     base_sizes: dict = {}
@@ -140,11 +145,17 @@ def main(argv=None) -> int:
         prob = forward_probs(model, [img], norm)[0]
         t_net += time.perf_counter() - t
         pred = prob > 0.5
+        if a.bf16:
+            t = time.perf_counter()
+            prob16 = forward_probs(model, [img], norm, bf16=True)[0]
+            t_bf16 += time.perf_counter() - t
         bpred = _threshold_pred(img, level)
         season = seasons.get(ds.ids[i], "summer")
         gt = mask != 0
         for k in ("all", season):
             mets[k].update(pred, gt, ign)
+            if a.bf16:
+                mets_bf16[k].update(prob16 > 0.5, gt, ign)
             base[k].update(bpred, gt, ign)
         g = gt & ~ign_b if ign_b is not None else gt
         _size_recall(pred & (~ign_b if ign_b is not None else True), g, sizes)
@@ -160,6 +171,10 @@ def main(argv=None) -> int:
         "threshold_recall_overlap50_by_size_px": {k: round(h / n, 3) for k, (n, h) in sorted(base_sizes.items())},
         "targets_by_size_px": {k: n for k, (n, _) in sorted(sizes.items())},
     }
+    if a.bf16:
+        res["dnanet_bf16"] = {k: m.result() for k, m in mets_bf16.items()}
+        res["bf16_s_per_frame"] = round(t_bf16 / max(len(ds), 1), 4)
+        res["bf16_iou_minus_fp32_points"] = round(100 * (res["dnanet_bf16"]["all"]["iou"] - res["dnanet"]["all"]["iou"]), 3)
     if a.figure:
         rows = []
         for season in ("summer", "winter"):
