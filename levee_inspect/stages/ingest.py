@@ -26,6 +26,14 @@ class IngestConfig(StageConfig):
                           "camera z = this + RelativeAltitude instead of AbsoluteAltitude")
 
 
+# per frame-table layout: where the "no usable thermal frame" error says it is, its hint, and
+# the summary's note on the poses
+_LAYOUTS = {
+    "pos_triggers": ("", "see the reasons; fix the POS/trigger files or the frames", ""),
+    "dji_xmp": (" in the DJI flight", "see the reasons (docs/ingest.md, DJI M3T flight folder)", " (DJI XMP poses)"),
+}
+
+
 class Ingest(FlightStage):
     name = "ingest"
     version = "1"
@@ -42,7 +50,7 @@ class Ingest(FlightStage):
     def run(self, inputs, out_dir: Path, ctx):
         from levee_inspect.io.events import read_triggers
         from levee_inspect.io.flight import load_flight
-        from levee_inspect.io.frames import build_frame_table, pairing_summary
+        from levee_inspect.io.frames import build_frame_table
         from levee_inspect.io.pos import Trajectory
 
         flight = load_flight(inputs["flight"])
@@ -61,71 +69,65 @@ class Ingest(FlightStage):
         traj = Trajectory.from_csv(flight.pos_path, flight.crs, gap_factor=self.config.pos_gap_factor)
         triggers = read_triggers(flight.triggers_path)
         rows, skipped = build_frame_table(flight, traj, triggers, max_pair_dt_s=self.config.max_pair_dt_s)
-        if not rows:
-            reasons = "; ".join(sorted({s["reason"] for s in skipped}))[:300]
-            raise InputError(f"no usable thermal frame ({len(skipped)} file(s) skipped: {reasons})",
-                             path=flight.root, hint="see the reasons; fix the POS/trigger files or the frames")
-        digests = self._digests(rows, ctx)
-        ingest_art.write_frame_table(out_dir, rows)
-        info = {
-            **self._flight_info(flight, rows),
-            "layout": "pos_triggers",
-            "trajectory_xy": traj.xyz_w[:: max(1, len(traj.xyz_w) // 400), :2].tolist(),
-            "pos_gaps": traj.gaps,
-            # the lowest and the median POS height: without LiDAR or a DEM, the ground is taken
-            # at the take-off height (the lowest point of a log that starts on the ground)
-            "pos_z_min_m": float(traj.xyz_w[:, 2].min()),
-            "pos_z_median_m": float(np.median(traj.xyz_w[:, 2])),
-        }
-        ingest_art.write_flight_info(out_dir, info)
-        n_th = len(flight.thermal_files)
-        summary = pairing_summary(flight, rows, skipped)
-        if traj.skipped_rows:
-            # garbled POS rows are left out (the interval around them is checked like any gap)
-            summary["pos_rows_skipped"] = traj.skipped_rows
-            skipped = skipped + [{"file": str(flight.pos_path), "camera": "pos",
-                                  "reason": f"line {r['line']}: {r['reason']} (row left out)"}
-                                 for r in traj.skipped_rows]
-        return {
-            "frames": [r["stem"] for r in rows],
-            "frame_digests": digests,
-            "skipped": skipped,
-            "summary": f"{len(rows)} of {n_th} thermal frames paired",
-            "run_json": {"ingest": summary},
-        }
+        # garbled POS rows are left out (the interval around them is checked like any gap)
+        pos_skipped = [{"file": str(flight.pos_path), "camera": "pos",
+                        "reason": f"line {r['line']}: {r['reason']} (row left out)"} for r in traj.skipped_rows]
+        return self._write_frame_table(
+            flight, "pos_triggers", rows, skipped, out_dir, ctx,
+            info={
+                "trajectory_xy": traj.xyz_w[:: max(1, len(traj.xyz_w) // 400), :2].tolist(),
+                "pos_gaps": traj.gaps,
+                # the lowest and the median POS height: without LiDAR or a DEM, the ground is taken
+                # at the take-off height (the lowest point of a log that starts on the ground)
+                "pos_z_min_m": float(traj.xyz_w[:, 2].min()),
+                "pos_z_median_m": float(np.median(traj.xyz_w[:, 2])),
+            },
+            summary_extra={"pos_rows_skipped": traj.skipped_rows} if traj.skipped_rows else {},
+            skipped_extra=pos_skipped)
 
     def _run_dji(self, flight, out_dir: Path, ctx):
         """A DJI flight folder: poses and times from each photo's XMP / EXIF (io.dji_flight)."""
         from levee_inspect.io.dji_flight import build_dji_frame_table
-        from levee_inspect.io.frames import pairing_summary
 
         rows, skipped, meta = build_dji_frame_table(flight, max_pair_dt_s=self.config.max_pair_dt_s,
                                                     takeoff_h_m=self.config.dji_takeoff_h_m)
+        return self._write_frame_table(
+            flight, "dji_xmp", rows, skipped, out_dir, ctx,
+            info={
+                "trajectory_xy": meta["trajectory_xy"],
+                "pos_gaps": [],
+                # without LiDAR or a DEM the ground is flat at the take-off height: from the XMP
+                # (AbsoluteAltitude - RelativeAltitude), not from the lowest photo
+                "pos_z_min_m": meta["takeoff_h_m"],
+                "pos_z_median_m": meta["z_median_m"],
+                "dji": {k: v for k, v in meta.items() if k != "trajectory_xy"},
+            },
+            summary_extra={"layout": "dji_xmp",
+                           **{k: v for k, v in meta.items() if k not in ("trajectory_xy", "layout")}})
+
+    def _write_frame_table(self, flight, layout: str, rows: list[dict], skipped: list[dict], out_dir: Path, ctx,
+                           info: dict, summary_extra: dict, skipped_extra: list[dict] = ()) -> dict:
+        """What both layouts do with their frame table: the one-line error when no frame is usable,
+        the frame digests, frames.json, flight.json (the flight's own block, `layout`, then the
+        layout's info), the pairing summary (+ summary_extra) and the stage's result; the files
+        in skipped_extra (e.g. garbled POS rows) are listed after the frames skipped."""
+        where, hint, how = _LAYOUTS[layout]
         if not rows:
             reasons = "; ".join(sorted({s["reason"] for s in skipped}))[:300]
-            raise InputError(f"no usable thermal frame in the DJI flight ({len(skipped)} file(s) skipped: {reasons})",
-                             path=flight.root, hint="see the reasons (docs/ingest.md, DJI M3T flight folder)")
+            raise InputError(f"no usable thermal frame{where} ({len(skipped)} file(s) skipped: {reasons})",
+                             path=flight.root, hint=hint)
+        from levee_inspect.io.frames import pairing_summary
+
         digests = self._digests(rows, ctx)
         ingest_art.write_frame_table(out_dir, rows)
-        info = {
-            **self._flight_info(flight, rows),
-            "layout": "dji_xmp",
-            "trajectory_xy": meta["trajectory_xy"],
-            "pos_gaps": [],
-            # without LiDAR or a DEM the ground is flat at the take-off height: from the XMP
-            # (AbsoluteAltitude - RelativeAltitude), not from the lowest photo
-            "pos_z_min_m": meta["takeoff_h_m"],
-            "pos_z_median_m": meta["z_median_m"],
-            "dji": {k: v for k, v in meta.items() if k != "trajectory_xy"},
-        }
-        ingest_art.write_flight_info(out_dir, info)
+        ingest_art.write_flight_info(out_dir, {**self._flight_info(flight, rows), "layout": layout, **info})
         summary = pairing_summary(flight, rows, skipped)
-        summary.update({"layout": "dji_xmp", **{k: v for k, v in meta.items() if k not in ("trajectory_xy", "layout")}})
+        summary.update(summary_extra)
         return {
             "frames": [r["stem"] for r in rows],
             "frame_digests": digests,
-            "skipped": skipped,
-            "summary": f"{len(rows)} of {len(flight.thermal_files)} thermal frames paired (DJI XMP poses)",
+            "skipped": skipped + list(skipped_extra),
+            "summary": f"{len(rows)} of {len(flight.thermal_files)} thermal frames paired{how}",
             "run_json": {"ingest": summary},
         }
 

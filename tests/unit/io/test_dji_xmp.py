@@ -257,6 +257,33 @@ def test_thermal_only_and_unpaired_frames(tmp_path):
     assert sum(s["camera"] == "thermal" for s in skipped) == 2
 
 
+def test_ingest_stage_on_a_dji_flight_writes_its_layout_or_says_no_frame_is_usable(tmp_path):
+    """The stage's frame-table step on the DJI layout (the POS layout: tests/stages/test_ingest_stage.py)."""
+    from levee_inspect.errors import InputError
+    from levee_inspect.stages.ingest import Ingest, IngestConfig
+
+    root = _flight(tmp_path / "f")
+    _shots(root, n=2, rgb=False)
+    (tmp_path / "o").mkdir()
+    res = Ingest(IngestConfig()).run({"flight": root}, tmp_path / "o", {})
+    assert res["summary"] == "2 of 2 thermal frames paired (DJI XMP poses)" and len(res["frames"]) == 2
+    assert res["run_json"]["ingest"]["layout"] == "dji_xmp"
+    info = json.loads((tmp_path / "o" / "flight.json").read_text())
+    assert info["layout"] == "dji_xmp" and info["pos_gaps"] == [] and info["has_rgb"] is False
+    assert info["pos_z_min_m"] == pytest.approx(20.0) and info["dji"]["takeoff_h_m"] == pytest.approx(20.0)
+    assert info["crs"] == "EPSG:32651" and len(info["trajectory_xy"]) == 2
+    # an RGB photo 5 s away from both thermal frames: none is usable, one line with the reasons
+    make_photo(root / "rgb" / "DJI_20240502030000_0100_W.JPG", t=T0 - dt.timedelta(seconds=5))
+    (tmp_path / "o2").mkdir()
+    with pytest.raises(InputError) as e:
+        Ingest(IngestConfig()).run({"flight": root}, tmp_path / "o2", {})
+    msg = str(e.value)
+    assert msg.startswith(f"{root}: no usable thermal frame in the DJI flight (3 file(s) skipped: ")
+    assert "no RGB partner within 1 s" in msg and "\n" not in msg
+    assert msg.endswith("(see the reasons (docs/ingest.md, DJI M3T flight folder))")
+    assert not (tmp_path / "o2" / "frames.json").exists()
+
+
 def test_a_pos_flight_is_not_a_dji_flight(tmp_path):
     from levee_inspect.io.dji_flight import is_dji_layout
     from levee_inspect.io.flight import load_flight
