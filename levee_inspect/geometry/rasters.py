@@ -97,9 +97,10 @@ class Raster:
         fc = (xy[:, 0] - self.x0) / self.cell_m - 0.5
         fr = (self.y0 - xy[:, 1]) / self.cell_m - 0.5
         # Clamp to the outermost centres so the half cell at the border is still sampled.
-        ok = (fc >= -0.5) & (fc <= cols - 0.5) & (fr >= -0.5) & (fr <= rows - 0.5)
-        fc = np.clip(fc, 0.0, cols - 1.0)
-        fr = np.clip(fr, 0.0, rows - 1.0)
+        ok = (fc >= -0.5) & (fc <= cols - 0.5) & (fr >= -0.5) & (fr <= rows - 0.5)  # False for NaN points
+        # a NaN point (a ray that left the DSM in an earlier iteration) must not become an index
+        fc = np.clip(np.where(ok, fc, 0.0), 0.0, cols - 1.0)
+        fr = np.clip(np.where(ok, fr, 0.0), 0.0, rows - 1.0)
         c0 = np.minimum(np.floor(fc).astype(np.int64), max(cols - 2, 0))
         r0 = np.minimum(np.floor(fr).astype(np.int64), max(rows - 2, 0))
         c1 = np.minimum(c0 + 1, cols - 1)

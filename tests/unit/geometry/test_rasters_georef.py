@@ -252,3 +252,14 @@ def test_finite_stats_once_and_remembered():
     # sampling gathers float32 cells and returns float64
     out = r.with_values(v).sample(np.array([[0.5, 1.5], [2.5, 0.5]]), method="nearest")
     assert out.dtype == np.float64 and out[0] == 1.0 and np.isnan(out[1])
+
+
+def test_bilinear_sample_of_nan_points_is_nan_not_an_index_error():
+    # a ray that left the DSM in one fixed-point iteration has a NaN position in the next one
+    # (Devils River frames over flat ground crashed here with an int64-min index)
+    from levee_inspect.geometry.rasters import Raster
+
+    r = Raster(np.arange(20, dtype=np.float32).reshape(4, 5), 0.0, 4.0, 1.0, "")
+    v = r.sample(np.array([[np.nan, 1.5], [2.5, np.nan], [2.5, 2.5], [np.inf, 1.0]]))
+    assert np.isnan(v[0]) and np.isnan(v[1]) and np.isnan(v[3])
+    assert v[2] == pytest.approx(r.sample(np.array([[2.5, 2.5]]))[0]) and np.isfinite(v[2])
