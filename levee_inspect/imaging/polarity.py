@@ -22,6 +22,14 @@ compact_anomalies(temp_c, k_sigma=4.0, ...) -> {"cold": score, "warm": score, "n
 decide(water_by_frame, ground_c, anomalies=None, min_water_px=200, min_ground_px=500,
        min_tail_excess=0.10, min_agreement=0.6, min_anomaly_ratio=1.5) -> dict
     The decision and its evidence (see decide's docstring for the rule).
+thermal_water_samples(temp_c, window_px=9, ratio=0.5, min_frac=0.05, ...) -> dict
+    Without LiDAR, one frame: the water body as the frame's large smooth low-texture region
+    (the plume stage's water_from_thermal per frame), its samples and the ground's outside it.
+water_body_tails(water_by_frame, k_sigma=3.0) -> dict
+    The water body's own warm / cold tails about each frame's water level.
+decide_thermal(water_by_frame, ground_c, radiometric, anomalies=None, ...) -> dict
+    The decision without LiDAR: the water body's tails, then frozen ground, then decide's
+    fallbacks (see its docstring).
 
 Conventions: temperatures in deg C (NaN = no data); "cold" means the hazard water is colder than
 the ground (enhance inverts so cold is bright), "warm" the reverse.
@@ -247,6 +255,9 @@ def describe(decision: dict | None, used: set[str] | None = None) -> list[str]:
         return []
     lines = [f"Polarity decided from the flight: {decision['polarity']} ({decision['basis']}, evidence "
              f"{decision['strength']}): {decision['reason']}."]
+    if (decision.get("evidence") or {}).get("water_source") == "thermal_texture":
+        lines.append("No LiDAR on this flight: the water came from the thermal texture (the frames' large smooth "
+                     "regions), not from LiDAR (docs/polarity.md, Without LiDAR).")
     if decision.get("strength") != "strong":
         lines.append("The water evidence was too weak to decide on; the documented fallback rule chose "
                      "(docs/polarity.md). Check the season: configs/winter.yaml forces warm.")
@@ -255,3 +266,129 @@ def describe(decision: dict | None, used: set[str] | None = None) -> list[str]:
         lines.append(f"Overridden by the config: enhance used polarity {', '.join(others)} although the flight's "
                      f"evidence says {decision['polarity']}.")
     return lines
+
+
+# --- without LiDAR: the water body from the thermal texture (issue 16, docs/polarity.md "Without LiDAR") ---
+
+def thermal_water_samples(temp_c: np.ndarray, window_px: int = 9, ratio: float = 0.5, min_frac: float = 0.05,
+                          close_px: int = 5, erode_px: int = 4, step_px: int = 8) -> dict:
+    """One frame without LiDAR: the water body as the large smooth low-texture region of the
+    frame (the plume stage's water_from_thermal, run on the frame with a pixel as the cell:
+    local std over window_px below ratio x the frame's median local std, closed over close_px,
+    components of at least min_frac of the frame; touching the frame edge is fine).
+
+    Returns {"water_c": the frame's values every step_px pixels inside the body eroded by
+    erode_px, "ground_c": those outside the body dilated by erode_px, "water_frac": the body's
+    share of the frame}."""
+    import cv2
+
+    from levee_inspect.imaging.water_plume import PlumeConfig, water_from_thermal
+
+    t = np.asarray(temp_c, dtype=np.float32)
+    cfg = PlumeConfig(smooth_window_m=float(window_px), smooth_ratio=ratio, close_m=float(close_px),
+                      min_water_m2=float(min_frac * t.size))
+    body, _info = water_from_thermal(t, 1.0, cfg)
+    k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * erode_px + 1,) * 2)
+    inner = cv2.erode(body.astype(np.uint8), k, borderValue=1) > 0 if erode_px > 0 else body
+    outer = cv2.dilate(body.astype(np.uint8), k) > 0 if erode_px > 0 else body
+    o = step_px // 2
+    tv = t[o::step_px, o::step_px]
+    fin = np.isfinite(tv)
+    return {"water_c": tv[inner[o::step_px, o::step_px] & fin].astype(np.float32),
+            "ground_c": tv[~outer[o::step_px, o::step_px] & fin].astype(np.float32),
+            "water_frac": float(body.mean())}
+
+
+def water_body_tails(water_by_frame: list[np.ndarray], k_sigma: float = 3.0, min_px: int = 50) -> dict:
+    """The water body's own tails: per frame with at least min_px water samples, its level (median)
+    and spread (1.4826 x MAD); f_warm / f_cold = share of the pooled samples more than k_sigma
+    spreads above / below their frame's level. A frame leans warm (cold) when its own f_warm is
+    larger (smaller) than its f_cold. Per-frame levels: non-radiometric frames drift in offset."""
+    z, lean = [], []
+    for w in water_by_frame:
+        w = np.asarray(w, dtype=np.float64)
+        w = w[np.isfinite(w)]
+        if w.size < min_px:
+            continue
+        lvl = float(np.median(w))
+        spr = max(1.4826 * float(np.median(np.abs(w - lvl))), 1e-6)
+        zi = (w - lvl) / spr
+        z.append(zi)
+        lean.append(float(np.sign((zi > k_sigma).mean() - (zi < -k_sigma).mean())))
+    zz = np.concatenate(z) if z else np.zeros(0)
+    f_warm = float((zz > k_sigma).mean()) if zz.size else 0.0
+    f_cold = float((zz < -k_sigma).mean()) if zz.size else 0.0
+    want = float(np.sign(f_warm - f_cold))
+    leaning = [s for s in lean if s]
+    agreement = float(np.mean([s == want for s in leaning])) if leaning and want else None
+    return {"frames_with_body": len(z), "n_water_px": int(zz.size), "k_sigma": k_sigma, "f_warm": f_warm,
+            "f_cold": f_cold, "frames_leaning": len(leaning), "frame_agreement": agreement}
+
+
+def decide_thermal(water_by_frame: list[np.ndarray], ground_c: np.ndarray, radiometric: bool, anomalies=None,
+                   k_sigma: float = 3.0, min_frames: int = 3, min_tail_ratio: float = 2.0,
+                   min_tail_share: float = 0.01, min_agreement: float = 0.6, frozen_ground_c: float = -2.0,
+                   fallback: dict | None = None) -> dict:
+    """The flight's polarity without LiDAR (surface dem / flat), from the thermal frames alone.
+
+    water_by_frame: per frame, thermal_water_samples' water_c (empty where the frame shows no
+    water body); ground_c: every frame's samples outside its water body; radiometric: the
+    frames are in deg C (not relative counts or grey levels). fallback: decide's keyword
+    thresholds (min_anomaly_ratio ...), used when neither rule below holds.
+
+    Rule:
+    1. The water body's tails (water_body_tails): with at least min_frames frames showing a
+       body, the larger tail share at least min_tail_share and min_tail_ratio times the other,
+       and at least min_agreement of the leaning frames leaning that way: "warm" when the warm
+       tail wins (seep or groundwater warmer than the water it enters: winter), else "cold"
+       (basis "thermal_water", strength "strong"). The water body's own level is the reference,
+       not the ground: a river's bulk may sit on either side of the banks (measured on Devils
+       River: the winter river reads colder than its sunlit banks, its groundwater plume warmer
+       than the river).
+    2. Radiometric frames whose ground (median) is below frozen_ground_c: seep water is liquid,
+       so warmer than frozen ground: "warm" (basis "frozen_ground", strength "weak").
+    3. Otherwise decide([], [], anomalies, ...): its compact anomalies and default cold.
+    """
+    tails = water_body_tails(water_by_frame, k_sigma)
+    g = np.asarray(ground_c, dtype=np.float64)
+    g = g[np.isfinite(g)]
+    gmed = _med(g)
+    th = {"k_sigma": k_sigma, "min_frames": min_frames, "min_tail_ratio": min_tail_ratio,
+          "min_tail_share": min_tail_share, "min_agreement": min_agreement, "frozen_ground_c": frozen_ground_c}
+    tw = dict(tails, ground_median=gmed, radiometric=bool(radiometric), thresholds=th)
+    fw, fc = tails["f_warm"], tails["f_cold"]
+    hi, lo = max(fw, fc), min(fw, fc)
+    why = []
+    if tails["frames_with_body"] < min_frames:
+        why.append(f"{tails['frames_with_body']} frames with a water body in the thermal texture (< {min_frames})")
+    else:
+        if hi < min_tail_share or hi < min_tail_ratio * lo:
+            why.append(f"the water body's tails warm {fw:.3f} vs cold {fc:.3f} (need >= {min_tail_share} and "
+                       f">= {min_tail_ratio:g} x the other)")
+        agr = tails["frame_agreement"]
+        if agr is None or agr < min_agreement:
+            why.append(f"{'no' if agr is None else f'{agr:.0%} of'} {tails['frames_leaning']} leaning frames agree "
+                       f"(< {min_agreement:.0%})")
+
+    def out(pol, basis, strength, reason, ev=None):
+        ev = dict(ev or {}, water_source="thermal_texture", thermal_water=tw)
+        return {"polarity": pol, "basis": basis, "strength": strength, "reason": reason, "evidence": ev}
+
+    if not why:
+        pol = "warm" if fw > fc else "cold"
+        return out(pol, "thermal_water", "strong",
+                   f"no LiDAR; water body from the thermal texture in {tails['frames_with_body']} frames "
+                   f"({tails['n_water_px']} samples): {max(fw, fc):.1%} of them more than {k_sigma:g} spreads "
+                   f"{'above' if pol == 'warm' else 'below'} the water's level, {lo:.1%} "
+                   f"{'below' if pol == 'warm' else 'above'}, {tails['frame_agreement']:.0%} of "
+                   f"{tails['frames_leaning']} leaning frames agree: the water entering it is "
+                   f"{'warmer' if pol == 'warm' else 'colder'}")
+    weak = "; ".join(why)
+    if radiometric and gmed is not None and gmed < frozen_ground_c:
+        return out("warm", "frozen_ground", "weak",
+                   f"no LiDAR and no usable water body in the thermal texture ({weak}); the ground reads "
+                   f"{gmed:.1f} C (< {frozen_ground_c:g} C): liquid seep water is warmer than frozen ground")
+    d = decide([], np.zeros(0), anomalies, **(fallback or {}))
+    d["reason"] = f"no LiDAR and no usable water body in the thermal texture ({weak}); " + d["reason"]
+    d["evidence"].update(water_source="thermal_texture", thermal_water=tw)
+    return d

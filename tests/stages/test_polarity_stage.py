@@ -71,3 +71,69 @@ def test_tiny_winter_flight_decides_warm(tmp_path):
     # configs/winter.yaml stays an explicit override and agrees
     cfg = yaml.safe_load((REPO / "configs" / "winter.yaml").read_text())
     assert cfg["enhance"]["polarity"] == cfg["rank"]["polarity"] == "warm"
+
+
+def _without_lidar(src: Path, dst: Path) -> Path:
+    """A copy of a simulated flight without its lidar/ folder (a thermal + RGB payload)."""
+    import shutil
+
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("lidar"))
+    return dst
+
+
+def test_sample_flight_without_lidar_decides_from_the_thermal_frames_and_says_so(tmp_path):
+    import numpy as np
+
+    flight = _without_lidar(REPO / "sample_data", tmp_path / "flight")
+    h = float(np.median(np.load(flight / "truth" / "dtm.npy")))
+    rec = _run(flight, tmp_path / "out", tmp_path / "cache", "--until", "polarity",
+               "--set", f"lidar.flat_ground_h_m={h}")
+    assert rec["lidar"]["surface"] == "flat"
+    d = rec["polarity"]
+    # summer, the strip over the land side: no water body in view, no frozen ground; the compact anomalies
+    assert d["polarity"] == "cold" and d["basis"] == "compact_anomalies", d["reason"]
+    tw = d["evidence"]["thermal_water"]
+    assert d["evidence"]["water_source"] == "thermal_texture" and tw["frames_with_body"] == 0
+    assert tw["radiometric"] and tw["ground_median"] > 20.0
+    assert "no LiDAR" in rec["stages"]["polarity"]["summary"]
+
+
+@pytest.mark.slow
+def test_tiny_winter_flight_without_lidar_decides_warm_from_frozen_ground(tmp_path):
+    import numpy as np
+
+    scene = yaml.safe_load((REPO / "tests" / "e2e" / "tiny_scene.yaml").read_text())
+    scene.update(seed=12, season="winter", time_of_day=12.0)
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scene))
+    r = subprocess.run([*LI, "synth", str(tmp_path / "scene.yaml"), "--out", str(tmp_path / "full")],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    flight = _without_lidar(tmp_path / "full", tmp_path / "flight")
+    h = float(np.median(np.load(flight / "truth" / "dtm.npy")))
+    rec = _run(flight, tmp_path / "out", tmp_path / "cache", "--until", "polarity",
+               "--set", f"lidar.flat_ground_h_m={h}")
+    d = rec["polarity"]
+    assert d["polarity"] == "warm" and d["basis"] == "frozen_ground", d["reason"]
+    assert d["evidence"]["thermal_water"]["ground_median"] < -2.0
+
+
+@pytest.mark.shared
+def test_devils_river_subset_without_lidar_decides_warm_from_the_thermal_water_body(tmp_path):
+    """12 real frames (20-31) of the Devils River (winter, non-radiometric, no LiDAR): base.yaml
+    alone (polarity auto) decides warm from the river's own warm tail (the groundwater plume)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("devils_river_flight", REPO / "benchmarks" / "devils_river_flight.py")
+    dv = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(dv)
+    if not (dv.dataset_dir() / "devils_cameras.txt").is_file():
+        pytest.skip(f"shared dataset absent: {dv.dataset_dir()}")
+    flight = tmp_path / "flight"
+    dv.build(flight, n_frames=12, first=20)
+    rec = _run(flight, tmp_path / "out", tmp_path / "cache", "--until", "polarity",
+               "--set", "lidar.flat_ground_h_m=300")
+    d = rec["polarity"]
+    assert d["polarity"] == "warm" and d["basis"] == "thermal_water" and d["strength"] == "strong", d["reason"]
+    tw = d["evidence"]["thermal_water"]
+    assert not tw["radiometric"] and tw["frames_with_body"] >= 8
+    assert tw["f_warm"] > 2 * tw["f_cold"] and tw["f_warm"] > 0.02

@@ -188,3 +188,80 @@ def test_local_median_matches_the_exact_rank_filter():
     cnt = rng.integers(0, 60, (120, 150)).astype(np.float32)
     assert np.array_equal(local_median(cnt, 15), median_filter(cnt, size=15, mode="nearest"))  # integer: exact
     assert not local_median(np.zeros((10, 10), np.float32), 5).any()
+
+
+# --- without LiDAR: the water body from the thermal texture -------------------------------------------------
+
+
+def _river_frame(plume=0.0, seed=0, shape=(256, 320), bank=160):
+    """A frame with a smooth river (10 +- 0.05) west of `bank` and textured land (20 +- ~3)
+    east of it; optionally a plume of +plume (warm) / -plume (cold) against the bank."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    land = 20 + cv2.GaussianBlur(rng.normal(0, 12, shape).astype(np.float32), (0, 0), 1.5)
+    t = land.copy()
+    t[:, :bank] = 10 + rng.normal(0, 0.05, (shape[0], bank))
+    rr, cc = np.mgrid[: shape[0], : shape[1]]
+    disc = ((rr - shape[0] // 2) ** 2 + (cc - bank) ** 2 <= 50 ** 2) & (cc < bank)
+    t[disc] += plume
+    return t.astype(np.float32)
+
+
+def test_thermal_water_samples_take_the_smooth_body_as_water_and_the_texture_as_ground():
+    from levee_inspect.imaging.polarity import thermal_water_samples
+
+    s = thermal_water_samples(_river_frame())
+    assert 0.45 < s["water_frac"] < 0.55  # the river is half the frame, touching three edges
+    assert s["water_c"].size > 400 and np.all(np.abs(s["water_c"] - 10.0) < 0.5)  # no bank pixel in it
+    assert s["ground_c"].size > 400 and np.median(s["ground_c"]) == pytest.approx(20.0, abs=1.0)
+    # a frame of texture only has no water body
+    import cv2
+
+    land = 20 + cv2.GaussianBlur(RNG.normal(0, 12, (256, 320)).astype(np.float32), (0, 0), 1.5)
+    none = thermal_water_samples(land)
+    assert none["water_frac"] == 0.0 and none["water_c"].size == 0
+
+
+@pytest.mark.parametrize("plume,want", [(1.0, "warm"), (-1.0, "cold")])
+def test_decide_thermal_follows_the_water_bodys_tail_not_the_banks(plume, want):
+    from levee_inspect.imaging.polarity import decide_thermal, describe, thermal_water_samples
+
+    ss = [thermal_water_samples(_river_frame(plume, seed=i)) for i in range(5)]
+    # the river is far colder than its banks whatever the plume's sign: only its own tail tells
+    d = decide_thermal([s["water_c"] for s in ss], np.concatenate([s["ground_c"] for s in ss]), radiometric=True)
+    assert d["polarity"] == want and d["basis"] == "thermal_water" and d["strength"] == "strong", d["reason"]
+    tw = d["evidence"]["thermal_water"]
+    assert d["evidence"]["water_source"] == "thermal_texture" and tw["frames_with_body"] == 5
+    win, lose = (tw["f_warm"], tw["f_cold"]) if want == "warm" else (tw["f_cold"], tw["f_warm"])
+    assert win > 0.05 and lose < 0.01 and tw["frame_agreement"] == 1.0
+    lines = describe(d, {want})
+    assert any("thermal texture" in ln and "not from LiDAR" in ln for ln in lines)
+
+
+def test_decide_thermal_without_a_water_body_frozen_ground_then_the_fallbacks():
+    from levee_inspect.imaging.polarity import decide_thermal
+
+    frozen = RNG.normal(-8.0, 1.5, 5000)
+    d = decide_thermal([np.zeros(0)] * 5, frozen, radiometric=True, anomalies={"cold": 900.0, "warm": 100.0})
+    assert d["polarity"] == "warm" and d["basis"] == "frozen_ground" and d["strength"] == "weak"
+    assert "0 frames with a water body" in d["reason"]
+    # relative counts say nothing about freezing: the compact anomalies decide
+    d = decide_thermal([np.zeros(0)] * 5, frozen, radiometric=False, anomalies={"cold": 900.0, "warm": 100.0})
+    assert d["polarity"] == "cold" and d["basis"] == "compact_anomalies"
+    assert d["evidence"]["water_source"] == "thermal_texture" and "no usable water body" in d["reason"]
+    # summer ground, nothing else: default cold
+    d = decide_thermal([np.zeros(0)] * 5, RNG.normal(30.0, 3.0, 5000), radiometric=True)
+    assert d["polarity"] == "cold" and d["basis"] == "default_cold"
+
+
+def test_decide_thermal_symmetric_or_disagreeing_tails_are_not_strong():
+    from levee_inspect.imaging.polarity import decide_thermal
+
+    sym = [RNG.standard_t(3, 2000) for _ in range(6)]  # heavy tails on both sides
+    d = decide_thermal(sym, RNG.normal(30.0, 3.0, 5000), radiometric=True, anomalies={"cold": 0.0, "warm": 0.0})
+    assert d["basis"] != "thermal_water" and "tails warm" in d["reason"]
+    warm = [np.r_[RNG.normal(0, 1, 1900), RNG.normal(8, 0.5, 100)] for _ in range(3)]
+    cold = [np.r_[RNG.normal(0, 1, 1900), RNG.normal(-8, 0.5, 60)] for _ in range(3)]
+    d = decide_thermal(warm + cold, RNG.normal(30.0, 3.0, 5000), radiometric=True)
+    assert d["basis"] != "thermal_water" and "leaning frames agree" in d["reason"]
