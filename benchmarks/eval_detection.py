@@ -1,19 +1,24 @@
 """Hazard-level figures of the multilevel pipeline on simulated flights with truth (issue 7).
 
   python benchmarks/eval_detection.py [--flights sample eval_a eval_b eval_c] [--set stage.key=value]...
-                                      [--cache-dir DIR] [--json]
+                                      [--cache-dir DIR] [--json] [--no-lidar dem|flat]
 
 `sample` is the committed sample_data/; eval_* are generated once from configs/scenes/eval_*.yaml
 into ~/.cache/levee_inspect/eval/ (--data-dir). Winter scenes get configs/winter.yaml layered on base.yaml
 and summer scenes the explicit cold polarity (--polarity season, the default), or base.yaml alone, whose
 polarity is auto: the pipeline decides from the flight (--polarity auto; docs/polarity.md).
 Each flight: `levee-inspect run` then `levee-inspect evaluate --json`; one table row per flight.
+--no-lidar: the flight is hard-linked into DATA_DIR/NAME-nolidar without its lidar/ folder (a thermal +
+RGB payload) and run on the simulator's truth DSM as a DEM (`dem`, passed with --dem) or on flat ground at
+the truth DTM's median height (`flat`); the polarity stage then decides from the thermal frames alone.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -35,6 +40,37 @@ def flight_dir(name: str, root: Path) -> tuple[Path, dict]:
     return d, yaml.safe_load(scene.read_text())
 
 
+def without_lidar(fdir: Path, root: Path, name: str) -> Path:
+    """fdir hard-linked (copied where a link fails) into root/NAME-nolidar without lidar/, with the
+    truth DSM written beside it as NAME-nolidar_dem.tif (pixel centres at x0 + col * res, as truth/dsm.json says)."""
+    import numpy as np
+    import rasterio
+    from rasterio.transform import from_origin
+
+    d = root / f"{name}-nolidar"
+    if (d / ".complete").is_file():
+        return d
+    shutil.rmtree(d, ignore_errors=True)
+
+    def link(src, dst):
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+
+    shutil.copytree(fdir, d, ignore=shutil.ignore_patterns("lidar", ".complete"), copy_function=link)
+    meta = json.loads((d / "truth" / "dsm.json").read_text())
+    dsm = np.load(d / "truth" / "dsm.npy").astype(np.float32)
+    res = meta["res_m"]
+    prof = {"driver": "GTiff", "height": dsm.shape[0], "width": dsm.shape[1], "count": 1, "dtype": "float32",
+            "crs": meta["crs"], "transform": from_origin(meta["x0_m"] - res / 2, meta["y0_m"] + res / 2, res, res),
+            "nodata": -9999.0}
+    with rasterio.open(d.parent / f"{d.name}_dem.tif", "w", **prof) as dst:
+        dst.write(dsm, 1)
+    (d / ".complete").write_text("ok\n")
+    return d
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--flights", nargs="+", default=["sample", "eval_a", "eval_b", "eval_c"])
@@ -46,21 +82,33 @@ def main(argv=None) -> int:
     ap.add_argument("--polarity", choices=["season", "auto"], default="season",
                     help="season: the scene's season config layered by hand; auto: base.yaml alone")
     ap.add_argument("--pipeline", default=None, help="pipeline name or file passed to levee-inspect run")
+    ap.add_argument("--no-lidar", choices=["dem", "flat"], default=None,
+                    help="run each flight without its lidar/ folder, on the truth DSM as --dem or on flat ground")
     a = ap.parse_args(argv)
     rows = []
     for name in a.flights:
         fdir, scene = flight_dir(name, Path(a.data_dir))
+        extra = []
+        if a.no_lidar:
+            import numpy as np
+
+            fdir = without_lidar(fdir, Path(a.data_dir), name)
+            if a.no_lidar == "dem":
+                extra = ["--dem", str(fdir.parent / f"{fdir.name}_dem.tif")]
+            else:
+                extra = ["--set", f"lidar.flat_ground_h_m={float(np.median(np.load(fdir / 'truth' / 'dtm.npy')))}"]
         cfgs = ["-c", str(REPO / "configs" / "base.yaml")]
         sets = []
         if a.polarity == "season" and scene.get("season") == "winter":
             cfgs += ["-c", str(REPO / "configs" / "winter.yaml")]
         elif a.polarity == "season":
             sets = ["enhance.polarity=cold", "rank.polarity=cold"]
-        out = Path(a.out_dir) / f"{name}-{a.polarity}"
+        out = Path(a.out_dir) / (f"{name}-{a.polarity}" + (f"-nolidar-{a.no_lidar}" if a.no_lidar else ""))
         cmd = [*LI, "run", str(fdir), *cfgs, "--out", str(out), "--cache-dir", a.cache_dir, "--no-progress",
                "--executor", "process", "--workers", "2"]
         if a.pipeline:
             cmd += ["--pipeline", a.pipeline]
+        cmd += extra
         for s in [*sets, *a.sets]:
             cmd += ["--set", s]
         r = subprocess.run(cmd, capture_output=True, text=True)
@@ -73,7 +121,7 @@ def main(argv=None) -> int:
         run = json.loads((out / "run.json").read_text())
         pol = run.get("polarity") or {}
         res.update(flight=name, altitude_m=scene.get("altitude_m"), season=scene.get("season"), seed=scene.get("seed"),
-                   mode=a.polarity, polarity_used=(run.get("rank") or {}).get("polarity"),
+                   mode=a.polarity, no_lidar=a.no_lidar, polarity_used=(run.get("rank") or {}).get("polarity"),
                    polarity_decided=pol.get("polarity"), polarity_basis=pol.get("basis"),
                    polarity_reason=pol.get("reason"), seconds={k: v.get("seconds") for k, v in run["stages"].items()})
         rows.append(res)
