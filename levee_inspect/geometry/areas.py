@@ -6,6 +6,9 @@ grown by `merge_m`, touch (union-find over an STRtree), and each joined group be
 area with its best view (the detection nearest its frame's centre, where the geometry is
 best and the region is whole) and aggregate evidence over all views. `region_outline_px`
 gives each detection's outline in frame pixels, which locate casts onto the ground.
+`dry_share` weighs, per area, the views of the same spot that rank dropped because the LiDAR
+saw them dry (a well cover, a car, a canopy): a spot most of whose views are dry is not a seep,
+even when one view (a fragment at a frame edge, too small for the LiDAR to judge) got through.
 """
 
 from __future__ import annotations
@@ -24,18 +27,20 @@ def _find(parent: list[int], i: int) -> int:
     return i
 
 
+def _footprint(d: dict, merge_m: float):
+    """A detection's ground outline grown by merge_m / 2 (a disc at its centre when the outline is degenerate)."""
+    ring = np.asarray(d["outline_w"], dtype=float)
+    p = Polygon(ring) if len(ring) >= 3 else None
+    if p is None or not p.is_valid or p.area == 0:
+        from shapely.geometry import Point
+
+        p = Point(np.asarray(d["center_w"][:2], dtype=float)).buffer(max(merge_m, 0.05))
+    return p.buffer(merge_m / 2.0)
+
+
 def merge_detections(dets: list[dict], merge_m: float = 0.5) -> list[list[int]]:
     """dets: dicts with 'outline_w' ((N, 2) world xy ring) -> groups of indices."""
-    polys = []
-    for d in dets:
-        ring = np.asarray(d["outline_w"], dtype=float)
-        p = Polygon(ring) if len(ring) >= 3 else None
-        if p is None or not p.is_valid or p.area == 0:
-            c = np.asarray(d["center_w"][:2], dtype=float)
-            from shapely.geometry import Point
-
-            p = Point(c).buffer(max(merge_m, 0.05))
-        polys.append(p.buffer(merge_m / 2.0))
+    polys = [_footprint(d, merge_m) for d in dets]
     parent = list(range(len(dets)))
     if not dets:
         return []
@@ -51,6 +56,28 @@ def merge_detections(dets: list[dict], merge_m: float = 0.5) -> list[list[int]]:
     for i in range(len(dets)):
         groups.setdefault(_find(parent, i), []).append(i)
     return [sorted(g) for g in sorted(groups.values(), key=lambda g: min(g))]
+
+
+def dry_share(dets: list[dict], groups: list[list[int]], dry_dets: list[dict], merge_m: float = 0.5) -> list[float]:
+    """Per group of dets: the share of the spot's views, by ground area (area_m2), that were seen
+    dry: the dry_dets whose footprints touch the footprint of one of the group's views (same rule
+    as merge_detections), against the group's own views. 0.0 when no dry view touches it. A dry
+    view touching two groups counts against both. dry_dets never join or bridge groups."""
+    if not groups:
+        return []
+    if not dry_dets:
+        return [0.0] * len(groups)
+    dry_polys = [_footprint(d, merge_m) for d in dry_dets]
+    tree = STRtree(dry_polys)
+    out = []
+    for g in groups:
+        hit: set[int] = set()
+        for i in g:
+            hit.update(int(j) for j in tree.query(_footprint(dets[i], merge_m), predicate="intersects"))
+        dry = sum(max(0.0, float(dry_dets[j].get("area_m2", 0.0))) for j in hit)
+        own = sum(max(0.0, float(dets[i].get("area_m2", 0.0))) for i in g)
+        out.append(dry / (dry + own) if dry + own > 0 else 0.0)
+    return out
 
 
 def aggregate(dets: list[dict], group: list[int]) -> dict:

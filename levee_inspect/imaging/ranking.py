@@ -7,6 +7,19 @@ with no LiDAR return count as zero (water returns nothing). Beyond the paper thi
 also measures the void fraction, the temperature contrast against a ring around the region
 (flowing seep water stays near the river temperature, standing puddles drift to ambient),
 and the region's mean temperature, and offers score rules that combine them.
+
+Two rules adapt the evidence to how the network draws a mask (issue 14: the v2 weights outline
+a whole seep, the v1 weights its coldest fragments):
+- `core_temperature`: the region's low percentile for cold water (high for warm) instead of its
+  mean. A mask that covers a seep out to its wet margin averages the water with ground at
+  nearly the ground's temperature, while its core stays at the water's; a fragment mask is a
+  core already, and its percentile only adds the frame noise.
+- `lidar_dry`: a region the LiDAR resolves (enough ground under the sample) whose mean intensity
+  is not clearly darker than the ground around it is dry (a well cover, a car, a canopy): the
+  benefit of the doubt the evidence score gives a region without water evidence is for what the
+  LiDAR cannot see (a trickle narrower than its cells), not for what it saw dry. How much darker
+  "clearly" is depends on the mask: the ring around a whole-object mask lies on the ground
+  outside it, the ring around a fragment of a larger wet patch partly on the patch.
 """
 
 from __future__ import annotations
@@ -44,6 +57,7 @@ def measure_region(
     gsd_m: float,
     ring_inner_px: int = 3,
     ring_width_px: int = 6,
+    core_pct: float = 10.0,
 ) -> dict:
     """Evidence for one region.
 
@@ -53,7 +67,11 @@ def measure_region(
         the frame sees nothing of the LiDAR (outside its coverage).
     void: (H, W) bool, True where the LiDAR had no return though it should have (true void).
     temp_c: (H, W) float32 deg C.
+    core_pct: the percentiles t_low_c (core_pct) and t_high_c (100 - core_pct) of the undilated
+        region's temperatures (`core_temperature` picks one by polarity).
     """
+    if not 0.0 <= core_pct <= 50.0:
+        raise ValueError(f"core_pct must be in [0, 50], got {core_pct}")
     raw_region = raw_region or region
     # work in a window around the region that holds its ring, not on the whole frame (the same
     # pixels in the same order: identical results, a few times faster per region)
@@ -88,6 +106,8 @@ def measure_region(
     mean_t = float(np.nanmean(t_in)) if t_in.size else float("nan")
     ring_t = float(np.median(t_ring)) if t_ring.size else float("nan")
     ys, xs = np.nonzero(rm)
+    t_fin = t_in[np.isfinite(t_in)]
+    t_low, t_high = (np.percentile(t_fin, [core_pct, 100.0 - core_pct]) if t_fin.size else (float("nan"),) * 2)
     return {
         "avg_intensity": avg,
         "ring_intensity": ring_avg,
@@ -98,12 +118,49 @@ def measure_region(
         "ring_temp_c": ring_t,
         "delta_t_c": mean_t - ring_t if math.isfinite(ring_t) else float("nan"),
         "min_temp_c": float(np.nanmin(t_in)) if t_in.size else float("nan"),
+        "t_low_c": float(t_low),
+        "t_high_c": float(t_high),
         "area_px": int(rm.sum()),
         "area_m2": float(rm.sum()) * gsd_m * gsd_m,
+        "lidar_area_m2": float(dm.sum()) * gsd_m * gsd_m,  # the ground the LiDAR sample covers
         "centroid_px": [float((xs + x0).mean()), float((ys + y0).mean())] if xs.size else [float("nan")] * 2,
         "bbox_px": [raw_region.x, raw_region.y, raw_region.w, raw_region.h],
         "dilated": bool(region.dilated),
     }
+
+
+def core_temperature(ev: dict, polarity: str, t_ref_c: float = float("nan")) -> float:
+    """The region's water temperature for the thermal evidence: its low percentile (t_low_c) for
+    cold water, its high one (t_high_c) for warm; "both": whichever lies farther from t_ref_c
+    (the mean when t_ref_c is unknown). Falls back to mean_temp_c when the percentiles are missing."""
+    lo, hi = ev.get("t_low_c"), ev.get("t_high_c")
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
+        return ev.get("mean_temp_c", float("nan"))
+    if polarity == "cold":
+        return float(lo)
+    if polarity == "warm":
+        return float(hi)
+    if polarity == "both":
+        ref = t_ref_c if math.isfinite(t_ref_c) else ev.get("mean_temp_c", float("nan"))
+        if not math.isfinite(ref):
+            return ev.get("mean_temp_c", float("nan"))
+        return float(lo) if abs(lo - ref) >= abs(hi - ref) else float(hi)
+    raise ValueError(f"unknown polarity {polarity!r} (allowed: cold, warm, both)")
+
+
+def lidar_dry(ev: dict, dry_ratio: float, min_area_m2: float) -> bool:
+    """True when the LiDAR saw the region dry: a LiDAR flight (ev["lidar"] not False), a LiDAR
+    sample over at least min_area_m2 of ground (lidar_area_m2, else area_m2), and a mean
+    intensity (voids as zero) at least dry_ratio of the ring's. Wet ground and water are darker
+    than the ground around them; a region too small for the LiDAR's cells, or with no ring to
+    compare with, is never judged dry."""
+    if ev.get("lidar") is False:
+        return False
+    ratio = ev.get("intensity_ratio", float("nan"))
+    if ratio is None or not math.isfinite(ratio):
+        return False
+    area = ev.get("lidar_area_m2", ev.get("area_m2", 0.0))
+    return bool(area >= min_area_m2 and ratio >= dry_ratio)
 
 
 def score(ev: dict, rule: str, polarity: str = "cold", delta_t_ref_c: float = 8.0, avg_ref: float = 60.0) -> float:

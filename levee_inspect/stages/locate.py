@@ -1,6 +1,7 @@
 """locate (flight): region centroid and outline -> world through the DSM -> WGS84; merge
 detections of the same spot seen from overlapping frames (paper 4.4: 45 -> 21), keeping the
-best view and the aggregate score."""
+best view and the aggregate score. An area most of whose views (by ground area) rank dropped
+as dry at the LiDAR is dropped too (max_dry_share; geometry.areas.dry_share)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pydantic import Field
 from levee_inspect.config import StageConfig
 from levee_inspect.io.artifacts import align as align_art
 from levee_inspect.io.artifacts import dilate as dilate_art
+from levee_inspect.io.artifacts import entry_dir, read_json
 from levee_inspect.io.artifacts import ingest as ingest_art
 from levee_inspect.io.artifacts import lidar as lidar_art
 from levee_inspect.io.artifacts import locate as locate_art
@@ -25,17 +27,20 @@ class LocateConfig(StageConfig):
         "rgb", description="georeference via the calibrated RGB view (hard-synced pose) or the thermal pose")
     merge_m: float = Field(0.5, ge=0, description="outlines closer than this are the same spot")
     outline_tolerance_px: float = Field(1.0, ge=0, description="polygon simplification")
+    max_dry_share: float | None = Field(
+        0.5, gt=0, le=1, description="drop an area when views of the same spot that rank dropped as dry at the LiDAR "
+                                     "cover at least this share of its views' ground area; null: off")
 
 
 class Locate(FlightStage):
     name = "locate"
-    version = "1"
+    version = "2"
     Config = LocateConfig
     inputs = ("ranked", "frames", "dilated", "aligned", "lidar")
 
     def run(self, inputs, out_dir: Path, ctx):
         from levee_inspect.geometry.alignment import apply_h
-        from levee_inspect.geometry.areas import aggregate, merge_detections, region_outline_px
+        from levee_inspect.geometry.areas import aggregate, dry_share, merge_detections, region_outline_px
         from levee_inspect.geometry.camera import CameraModel
         from levee_inspect.geometry.georef import ground_points, to_wgs84
         from levee_inspect.geometry.pose import CameraPose
@@ -48,8 +53,8 @@ class Locate(FlightStage):
         dsm = lidar_art.read_rasters(inputs["lidar"])["dsm_m"]
         dil, ali = inputs["dilated"], inputs["aligned"]
         masks_cache: dict[str, list] = {}
-        dets = []
-        for ev in regions:
+        def place(ev):
+            """The region on the ground (a detection dict), or None where its centre misses the DSM."""
             fid = ev["frame"]
             if fid not in masks_cache:
                 masks_cache[fid] = dilate_art.read_regions(dil.frames[fid], "raw")
@@ -65,13 +70,25 @@ class Locate(FlightStage):
                 pose = CameraPose(np.asarray(row["center_w"]), np.asarray(row["R_wc"]))
                 world = ground_points(cam_t, pose, pts_px, dsm)
             if not np.isfinite(world[0]).all():
-                continue
+                return None
             ring = world[1:][np.isfinite(world[1:]).all(axis=1)]
             cx, cy = cam_t.cx, cam_t.cy
-            dets.append(dict(ev, center_w=world[0].tolist(), outline_w=ring[:, :2].tolist(),
-                             outline_z=ring[:, 2].tolist(),
-                             center_offset_px=float(np.hypot(ev["centroid_px"][0] - cx, ev["centroid_px"][1] - cy))))
+            return dict(ev, center_w=world[0].tolist(), outline_w=ring[:, :2].tolist(),
+                        outline_z=ring[:, 2].tolist(),
+                        center_offset_px=float(np.hypot(ev["centroid_px"][0] - cx, ev["centroid_px"][1] - cy)))
+
+        dets = [d for d in map(place, regions) if d is not None]
+        dry_dets = []
+        if self.config.max_dry_share is not None:
+            measured = read_json(entry_dir(inputs["ranked"]) / rank_art.ALL)
+            dry_dets = [d for d in map(place, (e for e in measured if e.get("dropped") == "dry at LiDAR"))
+                        if d is not None]
         groups = merge_detections(dets, self.config.merge_m)
+        n_dry = 0
+        if self.config.max_dry_share is not None:
+            shares = dry_share(dets, groups, dry_dets, self.config.merge_m)
+            n_dry = sum(1 for sh in shares if sh >= self.config.max_dry_share)
+            groups = [g for g, sh in zip(groups, shares, strict=True) if sh < self.config.max_dry_share]
         areas = [aggregate(dets, g) for g in groups]
         areas.sort(key=lambda a: (-a["score"], a["best_frame"]))
         crs = info["crs"]
@@ -90,5 +107,5 @@ class Locate(FlightStage):
         rank_meta = inputs["ranked"].meta.get("run_json", {}).get("rank", {})
         funnel = {"frames": len(rows), "frames_with_detections": rank_meta.get("frames_with_detections", 0),
                   "detections": rank_meta.get("detections", 0), "ranked_detections": len(dets),
-                  "areas": len(areas)}
+                  "areas": len(areas), "areas_dropped_dry": n_dry}
         return {"summary": f"{len(dets)} detections -> {len(areas)} areas", "run_json": {"funnel": funnel}}

@@ -1,7 +1,10 @@
 """rank (flight): per region, Avg = mean LiDAR intensity inside the dilated mask with voids
 as zero (paper 3.4), the void fraction, area in m2, the temperature contrast to a ring
 around the region and its mean temperature; sorted by the configured rule (paper:
-ascending Avg), with optional cuts."""
+ascending Avg), with optional cuts. A region the LiDAR saw dry is dropped (dry_ratio,
+dry_min_area_m2); with core_pct the thermal evidence reads each region's core temperature, not its
+mean. Both are set per segment weights (the v2 weights' whole-seep masks: configs/dnanet_v2.yaml;
+imaging/ranking.py, docs/dnanet.md)."""
 
 from __future__ import annotations
 
@@ -33,6 +36,18 @@ class RankConfig(StageConfig):
     ring_width_px: int = Field(6, ge=1)
     delta_t_ref_c: float = Field(3.0, gt=0, description="contrast to the flight cool ground that counts as fully cold")
     min_coverage: float = Field(0.3, ge=0, le=1, description="regions with less LiDAR coverage are kept unranked-low")
+    core_pct: float | None = Field(
+        None, ge=0, le=50, description="null: the thermal evidence reads the region's mean temperature (masks that are "
+                                       "cold cores already, the v1 weights); a number: its core temperature, this "
+                                       "percentile of its temperatures (cold; warm: 100 minus it), for masks that "
+                                       "cover a seep out to its wet margin (the v2 weights, configs/dnanet_v2.yaml)")
+    dry_ratio: float | None = Field(
+        1.0, gt=0, description="drop a region whose mean LiDAR intensity is at least this fraction of its ring's "
+                               "when the LiDAR resolves it (1.0: not darker than the ground around it, dry); lower "
+                               "only for masks whose ring lies outside the object (v2: 0.85); null: off")
+    dry_min_area_m2: float = Field(
+        0.25, ge=0, description="the dry judgement needs a LiDAR sample over at least this much ground (1.6 cells "
+                                "of a 0.39 m LiDAR grid); smaller regions keep the benefit of the doubt")
     relative_ref_fraction: float = Field(
         0.25, gt=0, le=2, description="non-radiometric frames (relative values): the contrast that counts as fully "
                                       "cold is this fraction of the flight's median 10-90 % spread, not delta_t_ref_c")
@@ -40,12 +55,12 @@ class RankConfig(StageConfig):
 
 class Rank(FlightStage):
     name = "rank"
-    version = "2"
+    version = "3"
     Config = RankConfig
     inputs = ("frames", "enhanced", "dilated", "aligned", "polarity")
 
     def run(self, inputs, out_dir: Path, ctx):
-        from levee_inspect.imaging.ranking import measure_region, score, urgency
+        from levee_inspect.imaging.ranking import core_temperature, lidar_dry, measure_region, score, urgency
         from levee_inspect.io.artifacts import polarity as polarity_art
 
         c = self.config
@@ -84,8 +99,10 @@ class Rank(FlightStage):
             n_frames_det += 1
             n_det_raw += len(raw)
             for r0, rg in zip(raw, grown, strict=True):
-                ev = measure_region(rg, r0, inten, void, temp_c, gsd, c.ring_inner_px, c.ring_width_px)
-                ev["flight_delta_t_c"] = ev["mean_temp_c"] - t_ref_c
+                ev = measure_region(rg, r0, inten, void, temp_c, gsd, c.ring_inner_px, c.ring_width_px,
+                                    10.0 if c.core_pct is None else c.core_pct)
+                ev["core_temp_c"] = ev["mean_temp_c"] if c.core_pct is None else core_temperature(ev, pol, t_ref_c)
+                ev["flight_delta_t_c"] = ev["core_temp_c"] - t_ref_c
                 ev["frame"] = fid
                 ev["label"] = r0.label
                 ev["gsd_m"] = gsd
@@ -101,10 +118,13 @@ class Rank(FlightStage):
                 why = "area"
             elif ev["lidar"] and ev["lidar_coverage"] < c.min_coverage:
                 why = "no LiDAR coverage"
+            elif c.dry_ratio is not None and lidar_dry(ev, c.dry_ratio, c.dry_min_area_m2):
+                why = "dry at LiDAR"
             elif c.avg_cut is not None and not (math.isfinite(ev["avg_intensity"]) and ev["avg_intensity"] < c.avg_cut):
                 why = "avg_cut"
             elif c.rule == "evidence" and c.min_score is not None and ev["score"] < c.min_score:
                 why = "min_score"
+            ev["dropped"] = why  # in all_regions.json: locate weighs the views dropped as dry against an area
             if why:
                 dropped[why] = dropped.get(why, 0) + 1
                 continue

@@ -1,0 +1,86 @@
+"""Evidence that does not depend on how tight the segment mask is (issue 14): the core
+temperature and the LiDAR's dry judgement."""
+
+import math
+
+import numpy as np
+import pytest
+
+from levee_inspect.imaging.dilation import RegionMask, regions_from_labels
+from levee_inspect.imaging.ranking import core_temperature, lidar_dry, measure_region, score
+
+
+def _seep(margin_px: int):
+    """A 10x10 px cold core at 18 C in ground at 25 C, its mask grown by margin_px of wet margin
+    at 24 C (a loose or whole-seep mask): (region, inten, void, temp)."""
+    H = W = 80
+    temp = np.full((H, W), 25.0, dtype=np.float32)
+    temp[35 - margin_px:45 + margin_px, 35 - margin_px:45 + margin_px] = 24.0
+    temp[35:45, 35:45] = 18.0
+    labels = np.zeros((H, W), dtype=np.int32)
+    labels[35 - margin_px:45 + margin_px, 35 - margin_px:45 + margin_px] = 1
+    inten = np.full((H, W), 120.0, dtype=np.float32)
+    inten[labels > 0] = 60.0
+    return regions_from_labels(labels)[0], inten, np.zeros((H, W), dtype=bool), temp
+
+
+def test_core_temperature_stays_at_the_water_when_the_mask_covers_the_wet_margin():
+    tight = measure_region(*(lambda r, i, v, t: (r, r, i, v, t))(*_seep(0)), gsd_m=0.03)
+    loose = measure_region(*(lambda r, i, v, t: (r, r, i, v, t))(*_seep(10)), gsd_m=0.03)
+    # the mean drifts towards the ground as the mask grows (100 core px of 900: 18*1/9 + 24*8/9 = 23.33)
+    assert math.isclose(tight["mean_temp_c"], 18.0) and math.isclose(loose["mean_temp_c"], 23.0 + 1 / 3, rel_tol=1e-5)
+    # the 10th percentile is still the core's (100 of 900 px are core: exactly at the 11th percentile)
+    assert math.isclose(core_temperature(tight, "cold"), 18.0)
+    assert math.isclose(core_temperature(loose, "cold"), 18.0)
+    assert math.isclose(loose["t_high_c"], 24.0) and math.isclose(core_temperature(loose, "warm"), 24.0)
+    # with the flight's ground at 25 C the loose mask's thermal evidence is the core's 7 C, not the mean's 1.7 C
+    ev = dict(loose, flight_delta_t_c=core_temperature(loose, "cold") - 25.0)
+    assert score(ev, "evidence", "cold", delta_t_ref_c=3.0) > 2 * score(
+        dict(loose, flight_delta_t_c=loose["mean_temp_c"] - 25.0), "evidence", "cold", delta_t_ref_c=3.0)
+
+
+def test_core_temperature_by_polarity_and_fallback():
+    ev = {"t_low_c": 10.0, "t_high_c": 30.0, "mean_temp_c": 21.0}
+    assert core_temperature(ev, "cold") == 10.0 and core_temperature(ev, "warm") == 30.0
+    assert core_temperature(ev, "both", t_ref_c=25.0) == 10.0  # 15 C below against 5 C above
+    assert core_temperature(ev, "both", t_ref_c=12.0) == 30.0
+    assert core_temperature({"mean_temp_c": 21.0}, "cold") == 21.0  # measured before core_pct existed
+    with pytest.raises(ValueError):
+        core_temperature(ev, "hot")
+
+
+def test_core_pct_50_is_the_median_and_out_of_range_is_refused():
+    r, inten, void, temp = _seep(10)
+    ev = measure_region(r, r, inten, void, temp, 0.03, core_pct=50.0)
+    assert ev["t_low_c"] == ev["t_high_c"] == 24.0
+    with pytest.raises(ValueError, match="core_pct"):
+        measure_region(r, r, inten, void, temp, 0.03, core_pct=60.0)
+
+
+def test_lidar_area_is_the_dilated_sample_and_dry_needs_a_resolved_region():
+    H = W = 60
+    temp = np.full((H, W), 25.0, dtype=np.float32)
+    inten = np.full((H, W), 100.0, dtype=np.float32)
+    void = np.zeros((H, W), dtype=bool)
+    raw = RegionMask(1, 20, 20, 4, 4, np.ones((4, 4), bool))
+    grown = RegionMask(1, 15, 15, 14, 14, np.ones((14, 14), bool), dilated=True)
+    ev = measure_region(grown, raw, inten, void, temp, gsd_m=0.05)
+    assert math.isclose(ev["area_m2"], 16 * 0.0025) and math.isclose(ev["lidar_area_m2"], 196 * 0.0025)
+    ev["lidar"] = True
+    # a cold well cover on dry ground: as bright as its ring, over 0.49 m2 of LiDAR sample
+    assert math.isclose(ev["intensity_ratio"], 1.0) and lidar_dry(ev, 0.85, 0.25)
+    assert not lidar_dry(ev, 0.85, 1.0)  # too small for the LiDAR to judge: benefit of the doubt
+    assert not lidar_dry(dict(ev, intensity_ratio=0.6), 0.85, 0.25)  # darker than the ground around: wet
+    assert not lidar_dry(dict(ev, intensity_ratio=float("nan")), 0.85, 0.25)  # no ring to compare with
+    assert not lidar_dry(dict(ev, lidar=False), 0.85, 0.25)  # no LiDAR on the flight
+
+
+def test_voids_make_a_region_darker_than_its_ring_so_water_is_never_dry():
+    H = W = 60
+    temp = np.full((H, W), 25.0, dtype=np.float32)
+    inten = np.full((H, W), 100.0, dtype=np.float32)
+    void = np.zeros((H, W), dtype=bool)
+    void[20:30, 20:30] = True  # open water: no return
+    r = RegionMask(1, 20, 20, 10, 10, np.ones((10, 10), bool))
+    ev = dict(measure_region(r, r, inten, void, temp, gsd_m=0.1), lidar=True)
+    assert ev["intensity_ratio"] == 0.0 and not lidar_dry(ev, 0.85, 0.25)
