@@ -10,7 +10,7 @@ LI     := $(VENV)/bin/levee-inspect
 STAMP  := $(VENV)/.installed
 PYTEST_ARGS ?= -m "not slow"
 
-.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-superpoint
+.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-superpoint
 
 install: $(STAMP)
 
@@ -81,6 +81,13 @@ train-dnanet: install
 	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
 	    -c configs/train/dnanet_sim_v2.yaml --out runs/dnanet_sim_v2 --resume --epochs 60 --no-progress
 	cp runs/dnanet_sim_v2/best.pt levee_inspect/models/weights/dnanet_sim_v2.pt
+
+# the second leg (docs/dnanet.md): the v2 weights fine-tuned at input_scale 0.375 on the same 1200 frames of
+# seed 0, chosen on seed 1 -> dnanet_sim_v2_fine.pt (run `make train-dnanet` first: its data and weights).
+train-dnanet-fine: install
+	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_fine.yaml --out runs/dnanet_sim_v2_fine --no-progress
+	cp runs/dnanet_sim_v2_fine/best.pt levee_inspect/models/weights/dnanet_sim_v2_fine.pt
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint

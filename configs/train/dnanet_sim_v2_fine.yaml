@@ -3,11 +3,10 @@
 # dnanet_sim_v2.yaml (residual CSAM, DNIM, feature pyramid fusion, deep supervision; 4 levels, widths 8..64,
 # ResNet-10 stages), started from its weights (dnanet_sim_v2.pt) and trained at input_scale 0.375
 # (640x512 -> 240x192: a 300 px seep is 42 px there instead of 19; the one-core inference stays near the
-# 0.15 s limit, where 0.5 would take ~0.25 s), on 3600 frames of seed 0 (3x the first leg's data), a fresh
-# Adagrad at 0.01 on a 30-epoch cosine. Checkpoints chosen on seed 1, figures on seed 2 (seeds fixed before
-# the first leg was trained):
-#   train: levee-inspect synth-dataset --out DATA --n 3600 --no-pairs --seed 0  (all 3600 frames; its first
-#          1200 are the first leg's frames, bit for bit)
+# 0.15 s limit, where 0.5 would take ~0.25 s), on the first leg's 1200 frames of seed 0, a fresh Adagrad at
+# 0.01 on a 30-epoch cosine. Checkpoints chosen on seed 1, figures on seed 2 (seeds fixed before the first
+# leg was trained):
+#   train: levee-inspect synth-dataset --out DATA --n 1200 --no-pairs --seed 0  (all 1200 frames)
 #   val:   levee-inspect synth-dataset --out VAL  --n 100  --no-pairs --seed 1
 #   test:  levee-inspect synth-dataset --out TEST --n 200  --no-pairs --seed 2
 model:
