@@ -51,3 +51,18 @@ def test_v2_weights_segment_heldout_v2_frames_better_than_v1(heldout):
     assert v2["pd_overlap50"] >= 0.4, v2
     assert v2["iou"] >= v1["iou"] + 0.1, (v2, v1)
     assert np.isfinite(v2["fa_e6"])
+
+
+FINE = default_weights_path().with_name("dnanet_sim_v2_fine.pt")
+
+
+@pytest.mark.skipif(not FINE.is_file(), reason="dnanet_sim_v2_fine.pt not shipped")
+def test_fine_tuned_weights_start_from_v2_run_at_240x192_and_segment_heldout_frames(heldout):
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    ck = load_checkpoint(FINE)
+    assert ck["arch"] == load_checkpoint(V2)["arch"] and ck["normalisation"]["input_scale"] == 0.375
+    assert ck["train_config"]["init_weights"]["path"].endswith("dnanet_sim_v2.pt")
+    fine = _iou(FINE, heldout)
+    assert fine["iou"] >= 0.45 and fine["pd_overlap50"] >= 0.4, fine
+    assert fine["iou"] >= _iou(V1, heldout)["iou"] + 0.1, fine
