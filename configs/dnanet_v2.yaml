@@ -12,3 +12,5 @@ segment:
 rank:
   core_pct: 10
   dry_ratio: 0.85
+locate:
+  max_dry_share: 0.5

@@ -1,7 +1,7 @@
 """rank (flight): per region, Avg = mean LiDAR intensity inside the dilated mask with voids
 as zero (paper 3.4), the void fraction, area in m2, the temperature contrast to a ring
 around the region and its mean temperature; sorted by the configured rule (paper:
-ascending Avg), with optional cuts. A region the LiDAR saw dry is dropped (dry_ratio,
+ascending Avg), with optional cuts. A region the LiDAR saw dry can be dropped (dry_ratio,
 dry_min_area_m2); with core_pct the thermal evidence reads each region's core temperature, not its
 mean. Both are set per segment weights (the v2 weights' whole-seep masks: configs/dnanet_v2.yaml;
 imaging/ranking.py, docs/dnanet.md)."""
@@ -42,9 +42,11 @@ class RankConfig(StageConfig):
                                        "percentile of its temperatures (cold; warm: 100 minus it), for masks that "
                                        "cover a seep out to its wet margin (the v2 weights, configs/dnanet_v2.yaml)")
     dry_ratio: float | None = Field(
-        1.0, gt=0, description="drop a region whose mean LiDAR intensity is at least this fraction of its ring's "
-                               "when the LiDAR resolves it (1.0: not darker than the ground around it, dry); lower "
-                               "only for masks whose ring lies outside the object (v2: 0.85); null: off")
+        None, gt=0, description="drop a region whose mean LiDAR intensity is at least this fraction of its ring's "
+                                "when the LiDAR resolves it (dry); for masks whose ring lies outside the object (v2: "
+                                "0.85, configs/dnanet_v2.yaml); null (the default): off. With the v1 weights 1.0 "
+                                "raised precision but dropped hazards (a trickle without RGB, one held-out seep): "
+                                "docs/dnanet.md")
     dry_min_area_m2: float = Field(
         0.25, ge=0, description="the dry judgement needs a LiDAR sample over at least this much ground (1.6 cells "
                                 "of a 0.39 m LiDAR grid); smaller regions keep the benefit of the doubt")
