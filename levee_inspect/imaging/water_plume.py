@@ -545,18 +545,24 @@ def area_records(found: list[dict], labels: np.ndarray, grid: OrthoGrid, z: np.n
     return areas
 
 
-def plume_chip(values: np.ndarray, labels: np.ndarray, k: int, px: int = 192, margin: float = 0.5) -> np.ndarray | None:
+def plume_chip(values: np.ndarray, labels: np.ndarray, k: int, px: int = 192, margin: float = 0.5,
+               box: tuple[slice, slice] | None = None) -> np.ndarray | None:
     """(px, px', 3) uint8 BGR chip of plume k on the working mosaic: inferno over the crop's
-    1st..99th percentile (dark = cold), the plume's outline in cyan, unseen cells grey."""
+    1st..99th percentile (dark = cold), the plume's outline in cyan, unseen cells grey.
+    box: label k's bounding box (scipy.ndimage.find_objects(labels)[k - 1], found once for every
+    plume of a grid); None: searched here, one pass over the grid."""
     import cv2
 
-    rr, cc = np.nonzero(labels == k)
-    if not len(rr):
-        return None
-    h, w = rr.max() - rr.min() + 1, cc.max() - cc.min() + 1
+    if box is None:
+        rr, cc = np.nonzero(labels == k)
+        if not len(rr):
+            return None
+        box = (slice(int(rr.min()), int(rr.max()) + 1), slice(int(cc.min()), int(cc.max()) + 1))
+    rs, cs_ = box
+    h, w = rs.stop - rs.start, cs_.stop - cs_.start
     m = int(round(margin * max(h, w)))
-    r0, r1 = max(rr.min() - m, 0), min(rr.max() + m + 1, values.shape[0])
-    c0, c1 = max(cc.min() - m, 0), min(cc.max() + m + 1, values.shape[1])
+    r0, r1 = max(rs.start - m, 0), min(rs.stop + m, values.shape[0])
+    c0, c1 = max(cs_.start - m, 0), min(cs_.stop + m, values.shape[1])
     v = values[r0:r1, c0:c1]
     fin = np.isfinite(v)
     if not fin.any():

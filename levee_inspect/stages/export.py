@@ -87,6 +87,8 @@ class Export(FlightStage):
     def _plume_areas(self, handle, info: dict) -> list:
         """The plume stage's areas as HazardArea records of kind water_plume (their own ranks;
         the evidence record in extra: docs/outputs.md)."""
+        from scipy.ndimage import find_objects
+
         from levee_inspect.imaging.water_plume import plume_chip
         from levee_inspect.io.hazards import HazardArea
 
@@ -95,8 +97,12 @@ class Export(FlightStage):
         rel = rec.get("units") != ortho_art.UNITS_C
         unit = "relative (counts / grey levels, not deg C)" if rel else "deg C"
         out = []
+        boxes = find_objects(grid["labels"]) if grid else []
         for p in rec.get("areas") or []:
-            chip = plume_chip(grid["values"], grid["labels"], int(p["rank"]), self.config.chip_px) if grid else None
+            k = int(p["rank"])
+            box = boxes[k - 1] if k - 1 < len(boxes) else None
+            chip = (plume_chip(grid["values"], grid["labels"], k, self.config.chip_px, box=box)
+                    if grid and box is not None else None)
             extra = {"kind": plume_art.KIND, "sign": p["sign"], "contrast": p["contrast"], "contrast_units": unit,
                      "peak_contrast": p["peak_contrast"], "water_level": p["level"], "water_spread": p["spread"],
                      "excess_sigma": p["excess_sigma"], "bank_m": p["bank_m"], "frame_shares": p["frame_shares"],
