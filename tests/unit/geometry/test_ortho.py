@@ -8,7 +8,8 @@ Acceptance evaluator, also runnable on any run folder of a simulated flight:
 It builds the *truth* mosaic on the pipeline's own grid: every frame through its TRUE pose
 (truth/frames.csv: the IMU at the true exposure time, the rig's lever arm, the TRUE thermal
 boresight of truth/extrinsics.yaml) onto the TRUE DSM (truth/dsm.npy), then measures
-- temperature: mosaic minus truth mosaic at each truth hazard's centroid (in view of both);
+- temperature: mosaic minus truth mosaic at each truth hazard's centroid, and of their means over the
+  hazard's polygon (in view of both);
 - georeferencing: for every truth object (hazards and decoys, centroid in view), the shift that
   best aligns a 6 m window of the mosaic around it with the truth mosaic (phase correlation,
   sub-cell), in metres and in thermal GSD; plus the same over a regular grid of windows.
@@ -296,6 +297,23 @@ def _phase_shift(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     return float(dx), float(dy), float(resp)
 
 
+def _polygon_mean_diff(g, to_w, grid, mos: np.ndarray, tv: np.ndarray) -> float | None:
+    """Mean of the mosaic minus the mean of the truth mosaic over the hazard's polygon (cells
+    finite in both): the area's temperature, which a thin object's single points cannot give
+    within the georeferencing error."""
+    import cv2
+
+    polys = list(g.geoms) if hasattr(g, "geoms") else [g]
+    m = np.zeros((grid.rows, grid.cols), np.uint8)
+    for poly in polys:
+        xs, ys = to_w.transform(*np.asarray(poly.exterior.coords).T)
+        cols = (np.asarray(xs) - grid.x0) / grid.cell_m - 0.5
+        rows = (grid.y0 - np.asarray(ys)) / grid.cell_m - 0.5
+        cv2.fillPoly(m, [np.round(np.c_[cols, rows]).astype(np.int32)], 1)
+    sel = (m > 0) & np.isfinite(mos) & np.isfinite(tv)
+    return float(mos[sel].mean() - tv[sel].mean()) if sel.sum() >= 4 else None
+
+
 def evaluate_run(run_dir: Path, flight: Path, window_m: float = 6.0) -> dict:
     """The acceptance figures of a run's thermal_ortho.tif against the flight's truth/."""
     import csv
@@ -351,10 +369,11 @@ def evaluate_run(run_dir: Path, flight: Path, window_m: float = 6.0) -> dict:
         if not (0 <= r_ < grid.rows and 0 <= c_ < grid.cols):
             continue
         a, b = mos[r_, c_], tv[r_, c_]
+        inside = bool(g.contains(g.centroid))
         if f["properties"]["is_hazard"] and np.isfinite(a) and np.isfinite(b):
-            temps.append({"id": f["properties"]["id"], "class": f["properties"]["class"],
-                          "centroid_inside": bool(g.contains(g.centroid)),
-                          "mosaic_c": float(a), "truth_c": float(b), "diff_c": float(a - b)})
+            temps.append({"id": f["properties"]["id"], "class": f["properties"]["class"], "centroid_inside": inside,
+                          "mosaic_c": float(a), "truth_c": float(b), "diff_c": float(a - b),
+                          "polygon_diff_c": _polygon_mean_diff(g, to_w, grid, mos, tv)})
         wa = mos[r_ - half:r_ + half, c_ - half:c_ + half]
         wb = tv[r_ - half:r_ + half, c_ - half:c_ + half]
         if wa.shape == (2 * half, 2 * half) and np.isfinite(wa).all() and np.isfinite(wb).all():
@@ -411,9 +430,11 @@ def test_acceptance_on_the_sample_flight(tmp_path):
     assert ev["true_centre_check_m"] < 0.01  # the truth pose is rebuilt right
     assert ev["units"] == "degC"
     assert ev["hazards_in_view"] >= 5
-    # hazards whose centroid lies inside their polygon (a curved leakage trickle's does not: its
-    # centroid sits on the steep edge of the trickle, docs/ortho.md)
+    # at the centroid for the hazards whose centroid lies inside their polygon (a curved leakage
+    # trickle's lies outside it, on its steep edge, docs/ortho.md), and every hazard's mean over its
+    # polygon
     assert ev["temp_abs_diff_max_inside_c"] <= 0.5, ev["temps"]
+    assert all(t_["polygon_diff_c"] is not None and abs(t_["polygon_diff_c"]) <= 0.5 for t_ in ev["temps"]), ev["temps"]
     assert ev["objects_measured"] >= 5
     assert ev["geo_err_p95_gsd"] <= 2.0, ev["shifts"]
 
@@ -428,7 +449,8 @@ if __name__ == "__main__":
                 print(f"{k}: {v}")
         for t_ in res["temps"]:
             print(f"  {t_['id']:14s} {t_['class']:9s} mosaic {t_['mosaic_c']:7.2f} truth {t_['truth_c']:7.2f} "
-                  f"diff {t_['diff_c']:+.2f}{'' if t_['centroid_inside'] else '  (centroid outside the polygon)'}")
+                  f"diff {t_['diff_c']:+.2f}{'' if t_['centroid_inside'] else '  (centroid outside the polygon)'}"
+                  f"; over the polygon {t_['polygon_diff_c']:+.2f}" if t_['polygon_diff_c'] is not None else "")
         for s_ in res["shifts"]:
             print(f"  {s_['id']:14s} {s_['class']:9s} shift {s_['dx_m'] * 100:+.1f}, {s_['dy_m'] * 100:+.1f} cm "
                   f"(|{s_['shift_m'] / res['gsd_m']:.2f}| GSD)")
