@@ -14,7 +14,6 @@ from pydantic import Field
 from levee_inspect.config import StageConfig
 from levee_inspect.io.artifacts import align as align_art
 from levee_inspect.io.artifacts import dilate as dilate_art
-from levee_inspect.io.artifacts import entry_dir, read_json
 from levee_inspect.io.artifacts import ingest as ingest_art
 from levee_inspect.io.artifacts import lidar as lidar_art
 from levee_inspect.io.artifacts import locate as locate_art
@@ -81,7 +80,7 @@ class Locate(FlightStage):
         dets = [d for d in map(place, regions) if d is not None]
         dry_dets = []
         if self.config.max_dry_share is not None:
-            measured = read_json(entry_dir(inputs["ranked"]) / rank_art.ALL)
+            measured = rank_art.read_measured(inputs["ranked"])
             dry_dets = [d for d in map(place, (e for e in measured if e.get("dropped") == "dry at LiDAR"))
                         if d is not None]
         groups = merge_detections(dets, self.config.merge_m)

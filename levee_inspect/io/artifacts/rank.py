@@ -19,3 +19,8 @@ def write_ranked(out_dir: Path, kept: list[dict], measured: list[dict]) -> None:
 
 def read_ranked(handle) -> list[dict]:
     return read_json(entry_dir(handle) / RANKED)
+
+
+def read_measured(handle) -> list[dict]:
+    """Every measured region, kept or not; a dropped one carries its reason in `dropped`."""
+    return read_json(entry_dir(handle) / ALL)
