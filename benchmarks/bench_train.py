@@ -42,6 +42,12 @@ VARIANTS = {
     "combined_batch8": (FOUR, (128, 160), 8, 1, True, False, False),
     "combined_2_threads": (FOUR, (128, 160), 4, 2, True, False, False),
     "crop128_b8_t2_(old_sim_config)": (SHIPPED, (128, 128), 8, 2, True, False, False),
+    # the combined shape with larger batches on both threads (fewer, wider oneDNN calls per image)
+    "combined_batch8_2_threads": (FOUR, (128, 160), 8, 2, True, False, False),
+    "combined_batch16_2_threads": (FOUR, (128, 160), 16, 2, True, False, False),
+    # the fine-tune shape of dnanet_sim_v2_fine.pt (input_scale 0.375: 240x192)
+    "fine_4lv_240x192_t1": (FOUR, (192, 240), 4, 1, True, False, False),
+    "fine_4lv_240x192_t2": (FOUR, (192, 240), 4, 2, True, False, False),
 }
 QUICK = ["baseline_5lv_320x256_t2", "threads1", "4_levels", "input_scale_0.25_160x128", "combined_4lv_160x128_t1",
          "combined_2_threads"]
