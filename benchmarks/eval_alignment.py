@@ -50,13 +50,13 @@ def main(argv=None) -> int:
     res = evaluate(Path(a.run_dir), Path(a.flight_dir), a.cache_dir, a.scene)
     if not a.json:
         print(f"truth RGB pose: {res['truth_rgb_pose']}")
+        def errs(r):
+            return (f"centre err NUC {r['centre_nuc_median_px']:.2f} px, normal {r['centre_normal_median_px']:.2f} px; "
+                    f"corners NUC {r['corners_nuc_median_px']:.2f}, normal {r['corners_normal_median_px']:.2f}")
+
         for mode, r in res["modes"].items():
-            print(f"{mode:5s} centre err NUC {r['centre_nuc_median_px']:.2f} px, normal {r['centre_normal_median_px']:.2f} px; "
-                  f"corners NUC {r['corners_nuc_median_px']:.2f}, normal {r['corners_normal_median_px']:.2f}")
-        fl = res["pos_floor"]
-        print(f"POS floor (POS poses + TRUE boresight, ray cast): centre NUC {fl['centre_nuc_median_px']:.2f}, normal "
-              f"{fl['centre_normal_median_px']:.2f}; corners NUC {fl['corners_nuc_median_px']:.2f}, normal "
-              f"{fl['corners_normal_median_px']:.2f}")
+            print(f"{mode:5s} {errs(r)}")
+        print(f"POS floor (POS poses + TRUE boresight, ray cast): {errs(res['pos_floor'])}")
         rp = res["relief_parallax_px"]
         print(f"relief parallax (plane at the centre ground vs ray cast, true poses), corners: NUC {rp['corners_nuc_median_px']:.2f}, "
               f"normal {rp['corners_normal_median_px']:.2f} px")

@@ -36,10 +36,9 @@ def ground_homography(cam_t, pose_t, cam_r, pose_r, ground_z: float) -> np.ndarr
     """(3, 3) thermal px -> RGB px through the horizontal plane z = ground_z."""
     w, h = cam_t.width, cam_t.height
     uv = np.vstack([frame_corners(w, h), [[w / 2, h / 2]]])
-    d = pose_t.cam_to_world_dirs(cam_t.rays(uv))
-    t = (ground_z - pose_t.center_w[2]) / d[:, 2]
-    pts = pose_t.center_w + t[:, None] * d
-    q, _ = cam_r.project(pose_r.world_to_cam(pts))
+    from levee_inspect.geometry.georef import plane_points
+
+    q, _ = cam_r.project(pose_r.world_to_cam(plane_points(cam_t, pose_t, uv, ground_z)))
     import cv2
 
     H, _ = cv2.findHomography(uv.astype(np.float32), q.astype(np.float32), 0)

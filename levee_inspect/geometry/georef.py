@@ -7,6 +7,11 @@ pixel_to_world(cam, pose, uv (N, 2), dsm: Raster, step_m=None, n_bisect=40) -> (
 ground_points(cam, pose, uv (N, 2), dsm, method="fixed_point") -> (N, 3) float64
     The same intersection, fast: fixed point with the march as fallback (see below); what the
     frame stages use for many rays at once.
+plane_points(cam, pose, uv (N, 2), z) -> (N, 3) float64
+    Where each pixel's ray meets the horizontal plane at height z.
+ground_or_plane_points(cam, pose, uv (N, 2), dsm=None, ground_z=None) -> (N, 3) float64
+    ground_points where the ray meets the DSM, the plane at ground_z (default: the hits' median
+    height) where it does not or without a DSM; ValueError when there is neither a hit nor ground_z.
 world_to_pixel(cam, pose, xyz (N, 3), dsm=None) -> (uv (N, 2) float64, visible (N,) bool)
     visible = in front of the camera and inside the image (pixel centres -0.5 .. W-0.5), and,
     with a dsm, not hidden behind the surface (the ray from the camera meets nothing first).
@@ -193,6 +198,27 @@ def ground_points(cam, pose, uv, dsm, method: str = "fixed_point") -> np.ndarray
     bad = ~conv
     if bad.any():
         pts[bad] = _march(o[bad], d[bad], dsm, None, 30)
+    return pts
+
+
+def plane_points(cam, pose, uv, z: float) -> np.ndarray:
+    """(N, 3) where each pixel's ray meets the horizontal plane at height z."""
+    d = _rays_world(cam, pose, uv)
+    c = np.asarray(pose.center_w, dtype=np.float64)
+    return c + ((z - c[2]) / d[:, 2])[:, None] * d
+
+
+def ground_or_plane_points(cam, pose, uv, dsm=None, ground_z: float | None = None) -> np.ndarray:
+    """(N, 3): ground_points where the ray meets the DSM; elsewhere (or without a DSM) the plane at
+    ground_z, by default the median height of the hits. ValueError with neither."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    pts = ground_points(cam, pose, uv, dsm) if dsm is not None else np.full((len(uv), 3), np.nan)
+    miss = ~np.isfinite(pts).all(axis=1)
+    if miss.any():
+        z = ground_z if ground_z is not None else (float(np.median(pts[~miss, 2])) if (~miss).any() else None)
+        if z is None:
+            raise ValueError("no ray meets the DSM and no ground_z was given")
+        pts[miss] = plane_points(cam, pose, uv[miss], z)
     return pts
 
 

@@ -81,21 +81,13 @@ def pose_homography(cam_t, pose_t, cam_r, pose_r, dsm=None, ground_z: float | No
     the median height of the hits). ValueError when there is neither a hit nor ground_z."""
     import cv2
 
-    from levee_inspect.geometry.georef import ground_points
+    from levee_inspect.geometry.georef import ground_or_plane_points
 
     if n < 2:
         raise ValueError("n must be >= 2")
     u, v = np.meshgrid(np.linspace(0, cam_t.width - 1, n), np.linspace(0, cam_t.height - 1, n))
     uv = np.stack([u.ravel(), v.ravel()], axis=1)
-    pts = ground_points(cam_t, pose_t, uv, dsm) if dsm is not None else np.full((len(uv), 3), np.nan)
-    miss = ~np.isfinite(pts).all(axis=1)
-    if miss.any():
-        z = ground_z if ground_z is not None else (float(np.median(pts[~miss, 2])) if (~miss).any() else None)
-        if z is None:
-            raise ValueError("no thermal ray meets the DSM and no ground_z was given")
-        d = pose_t.cam_to_world_dirs(cam_t.rays(uv[miss]))
-        t = (z - pose_t.center_w[2]) / d[:, 2]
-        pts[miss] = pose_t.center_w + t[:, None] * d
+    pts = ground_or_plane_points(cam_t, pose_t, uv, dsm, ground_z)
     q, _ = cam_r.project(pose_r.world_to_cam(pts))
     H, _ = cv2.findHomography(uv.astype(np.float64), q.astype(np.float64), 0)
     if H is None:

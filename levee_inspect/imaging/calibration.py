@@ -265,7 +265,7 @@ def fit_boresight(samples: list[tuple[dict, np.ndarray, np.ndarray]], info: dict
     so the per-frame "pose" model of the align stage can use it. Returns {boresight_deg, rms_px, n} or None."""
     from scipy.optimize import least_squares
 
-    from levee_inspect.geometry.georef import ground_points
+    from levee_inspect.geometry.georef import ground_or_plane_points
     from levee_inspect.geometry.pose import Mounting
     from levee_inspect.geometry.timeoffset import with_boresight
 
@@ -284,18 +284,11 @@ def fit_boresight(samples: list[tuple[dict, np.ndarray, np.ndarray]], info: dict
         prepared.append((cam_t, cam_r, pt, pr, np.asarray(pts_t, np.float64), np.asarray(pts_r, np.float64),
                          ground_z_under(row, lidar_dir)))
 
-    def hits(cam_t, pose, uv, z0):
-        g = ground_points(cam_t, pose, uv, dsm) if dsm is not None else np.full((len(uv), 3), np.nan)
-        miss = ~np.isfinite(g).all(axis=1)
-        if miss.any():
-            d = pose.cam_to_world_dirs(cam_t.rays(uv[miss]))
-            g[miss] = pose.center_w + ((z0 - pose.center_w[2]) / d[:, 2])[:, None] * d
-        return g
-
     def residual(b):
         out = []
         for cam_t, cam_r, pt, pr, uv_t, uv_r, z0 in prepared:
-            q, _ = cam_r.project(pr.world_to_cam(hits(cam_t, with_boresight(pt, nominal, b), uv_t, z0)))
+            g = ground_or_plane_points(cam_t, with_boresight(pt, nominal, b), uv_t, dsm, z0)
+            q, _ = cam_r.project(pr.world_to_cam(g))
             out.append(((q - uv_r) * g_ratio).ravel())
         return np.concatenate(out)
 

@@ -78,14 +78,12 @@ class Locate(FlightStage):
                         center_offset_px=float(np.hypot(ev["centroid_px"][0] - cx, ev["centroid_px"][1] - cy)))
 
         dets = [d for d in map(place, regions) if d is not None]
-        dry_dets = []
+        groups = merge_detections(dets, self.config.merge_m)
+        n_dry = 0
         if self.config.max_dry_share is not None:
             measured = rank_art.read_measured(inputs["ranked"])
             dry_dets = [d for d in map(place, (e for e in measured if e.get("dropped") == "dry at LiDAR"))
                         if d is not None]
-        groups = merge_detections(dets, self.config.merge_m)
-        n_dry = 0
-        if self.config.max_dry_share is not None:
             shares = dry_share(dets, groups, dry_dets, self.config.merge_m)
             n_dry = sum(1 for sh in shares if sh >= self.config.max_dry_share)
             groups = [g for g, sh in zip(groups, shares, strict=True) if sh < self.config.max_dry_share]
