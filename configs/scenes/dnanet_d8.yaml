@@ -1,0 +1,20 @@
+# DNA-Net detection flight d8: seed 88, 45 m, winter, simulator v2.
+# Held-out detection flight (issues 13/14; docs/dnanet.md), written down 2026-12-21 before the winter
+# reference of the rank stage was changed: never tuned on, run only to report. Not used for training.
+seed: 88
+strip_length_m: 120
+strip_width_m: 140
+n_lines: 1
+coverage_center_m: -21.0
+altitude_m: 45
+speed_mps: 3.0
+thermal_interval_s: 2.0
+rgb_scale: 0.25
+season: winter
+time_of_day: 14.5
+n_hazards: 8
+n_decoys: 9
+nuc_interval_frames: 6
+nuc_delay_s: [0.2, 0.6]
+lidar_points_target: 1500000
+sim_version: 2
