@@ -1,7 +1,7 @@
 """Hazard-level figures of the multilevel pipeline on simulated flights with truth (issue 7).
 
   python benchmarks/eval_detection.py [--flights sample eval_a eval_b eval_c] [--set stage.key=value]...
-                                      [--cache-dir DIR] [--json] [--no-lidar dem|flat]
+                                      [--config FILE]... [--cache-dir DIR] [--json] [--no-lidar dem|flat]
 
 `sample` is the committed sample_data/; eval_* are generated once from configs/scenes/eval_*.yaml
 into ~/.cache/levee_inspect/eval/ (--data-dir). Winter scenes get configs/winter.yaml layered on base.yaml
@@ -75,6 +75,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--flights", nargs="+", default=["sample", "eval_a", "eval_b", "eval_c"])
     ap.add_argument("--set", dest="sets", action="append", default=[])
+    ap.add_argument("--config", dest="configs", action="append", default=[],
+                    help="a config file layered after base.yaml (and winter.yaml), e.g. configs/dnanet_v2.yaml")
     ap.add_argument("--cache-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "cache"))
     ap.add_argument("--data-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "eval"))
     ap.add_argument("--out-dir", default=str(Path.home() / ".cache" / "levee_inspect" / "eval_runs"))
@@ -103,6 +105,8 @@ def main(argv=None) -> int:
             cfgs += ["-c", str(REPO / "configs" / "winter.yaml")]
         elif a.polarity == "season":
             sets = ["enhance.polarity=cold", "rank.polarity=cold"]
+        for cf in a.configs:
+            cfgs += ["-c", str(Path(cf).resolve())]
         out = Path(a.out_dir) / (f"{name}-{a.polarity}" + (f"-nolidar-{a.no_lidar}" if a.no_lidar else ""))
         cmd = [*LI, "run", str(fdir), *cfgs, "--out", str(out), "--cache-dir", a.cache_dir, "--no-progress",
                "--executor", "process", "--workers", "2"]

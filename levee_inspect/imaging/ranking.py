@@ -129,6 +129,33 @@ def measure_region(
     }
 
 
+def flight_reference(frame_meta: list[dict], polarity: str, warm_reference: str = "p90") -> float:
+    """The flight's ground reference for the thermal evidence (deg C, or the frames' own units): the
+    median over frames of one per-frame statistic (enhance's t_p10_c / t_median_c / t_p90_c), NaN
+    when no frame has it.
+
+    cold (summer): each frame's 10th percentile, what dry ground gets down to (shade, vegetation,
+    moist soil). A frame's median would follow the hot asphalt of a road-dominated frame, and
+    flowing seep water, near its source temperature, lies below the 10th percentile.
+    warm (winter): "p90", what frozen ground gets up to, or "median", the frozen ground itself. The
+    90th percentile of a winter frame lies in its warm tail as soon as warm water covers a tenth of
+    it (a ditch of backflow, the river): a seep only partly wetting the frozen ground around it is
+    then no warmer than the reference, although it stands 3-4 C above its ring. With the whole-seep
+    masks of the v2 weights the LiDAR's dry judgement, not the reference, keeps sunlit or heated
+    dry objects out (configs/dnanet_v2.yaml; docs/dnanet.md).
+    both: the median."""
+    if polarity == "warm":
+        if warm_reference not in ("p90", "median"):
+            raise ValueError(f"unknown warm reference {warm_reference!r} (allowed: p90, median)")
+        key = "t_p90_c" if warm_reference == "p90" else "t_median_c"
+    else:
+        key = {"cold": "t_p10_c", "both": "t_median_c"}.get(polarity)
+        if key is None:
+            raise ValueError(f"unknown polarity {polarity!r} (allowed: cold, warm, both)")
+    vals = [m[key] for m in frame_meta if m.get(key) is not None and math.isfinite(m[key])]
+    return float(np.median(vals)) if vals else float("nan")
+
+
 def core_temperature(ev: dict, polarity: str, t_ref_c: float = float("nan")) -> float:
     """The region's water temperature for the thermal evidence: its low percentile (t_low_c) for
     cold water, its high one (t_high_c) for warm; "both": whichever lies farther from t_ref_c

@@ -50,6 +50,10 @@ class RankConfig(StageConfig):
     dry_min_area_m2: float = Field(
         0.25, ge=0, description="the dry judgement needs a LiDAR sample over at least this much ground (1.6 cells "
                                 "of a 0.39 m LiDAR grid); smaller regions keep the benefit of the doubt")
+    warm_reference: Literal["p90", "median"] = Field(
+        "p90", description="polarity warm (winter): the flight's frozen-ground reference for the thermal evidence, "
+                           "the median over frames of each frame's 90th percentile (what frozen ground gets up "
+                           "to) or of its median (the frozen ground itself)")
     relative_ref_fraction: float = Field(
         0.25, gt=0, le=2, description="non-radiometric frames (relative values): the contrast that counts as fully "
                                       "cold is this fraction of the flight's median 10-90 % spread, not delta_t_ref_c")
@@ -62,21 +66,21 @@ class Rank(FlightStage):
     inputs = ("frames", "enhanced", "dilated", "aligned", "polarity")
 
     def run(self, inputs, out_dir: Path, ctx):
-        from levee_inspect.imaging.ranking import core_temperature, lidar_dry, measure_region, score, urgency
+        from levee_inspect.imaging.ranking import (
+            core_temperature,
+            flight_reference,
+            lidar_dry,
+            measure_region,
+            score,
+            urgency,
+        )
         from levee_inspect.io.artifacts import polarity as polarity_art
 
         c = self.config
         pol = polarity_art.read_decision(inputs["polarity"]) if c.polarity == "auto" else c.polarity
         dil, enh, ali = inputs["dilated"], inputs["enhanced"], inputs["aligned"]
         regions, n_frames_det, n_det_raw = [], 0, 0
-        # the flight's cool-ground reference: median over frames of each frame's 10th percentile
-        # (shade, vegetation, moist soil). A frame's median would follow the hot asphalt of a
-        # road-dominated frame; the 10th percentile is what dry ground gets down to, and flowing
-        # seep water, near its source temperature, lies below it
-        # (winter, polarity warm: the 90th percentile, what frozen ground gets up to; both: the median)
-        key = {"cold": "t_p10_c", "warm": "t_p90_c", "both": "t_median_c"}[pol]
-        pct = [m.get(key) for m in enh.meta.values() if m.get(key) is not None]
-        t_ref_c = float(np.median(pct)) if pct else float("nan")
+        t_ref_c = flight_reference(list(enh.meta.values()), pol, c.warm_reference)
         # non-radiometric frames (8-bit AGC, raw counts) carry relative values: no contrast in deg C
         # exists, so the reference contrast is a fraction of the flight's own spread of values
         radiometric = all(m.get("radiometric", True) for m in enh.meta.values())

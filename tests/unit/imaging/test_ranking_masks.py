@@ -84,3 +84,29 @@ def test_voids_make_a_region_darker_than_its_ring_so_water_is_never_dry():
     r = RegionMask(1, 20, 20, 10, 10, np.ones((10, 10), bool))
     ev = dict(measure_region(r, r, inten, void, temp, gsd_m=0.1), lidar=True)
     assert ev["intensity_ratio"] == 0.0 and not lidar_dry(ev, 0.85, 0.25)
+
+
+def test_winter_reference_median_is_the_frozen_ground_when_warm_water_fills_the_p90():
+    """A winter flight whose frames are 85 % frozen ground at -8 +- 1.5 C and 15 % ditch water at +3 C:
+    each frame's 90th percentile lies in the water, its median on the ground. A seep 3.5 C warmer than
+    the ground (its core at -4.5 C) is warm against the median and not against the 90th percentile."""
+    from levee_inspect.imaging.ranking import flight_reference
+
+    rng = np.random.default_rng(0)
+    metas = []
+    for _ in range(9):
+        t = np.concatenate([rng.normal(-8.0, 1.5, 8500), rng.normal(3.0, 0.2, 1500)])
+        metas.append({"t_p10_c": float(np.percentile(t, 10)), "t_median_c": float(np.median(t)),
+                      "t_p90_c": float(np.percentile(t, 90))})
+    metas.append({"t_p10_c": None, "t_median_c": float("nan"), "t_p90_c": None})  # a frame without statistics
+    p90 = flight_reference(metas, "warm", "p90")
+    med = flight_reference(metas, "warm", "median")
+    assert p90 > 0.0 and abs(med - (-7.7)) < 0.4
+    assert flight_reference(metas, "cold") < -9.0 and flight_reference(metas, "both") == med
+    seep = {"avg_intensity": 40.0, "intensity_ratio": 0.7, "void_fraction": 0.0, "lidar": True}
+    s_med = score(dict(seep, flight_delta_t_c=-4.5 - med), "evidence", "warm", delta_t_ref_c=3.0)
+    s_p90 = score(dict(seep, flight_delta_t_c=-4.5 - p90), "evidence", "warm", delta_t_ref_c=3.0)
+    assert s_med >= 0.4 > s_p90 == 0.0
+    assert math.isnan(flight_reference([], "warm", "median"))
+    with pytest.raises(ValueError, match="warm reference"):
+        flight_reference(metas, "warm", "p75")
