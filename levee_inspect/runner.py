@@ -157,10 +157,10 @@ class Runner:
     def _run_flight_stage(self, sid: str) -> None:
         node = self.pipeline.nodes[sid]
         rep = StageReport(sid=sid, type=node.type, level="flight")
-        if sid in self.settings.force:
-            key = self.planner.plan(sid, self.artifacts).key
-            self.cache.force_remove(node.cls.name, key)
         plan = self.plans[sid] = self.planner.plan(sid, self.artifacts)
+        if sid in self.settings.force:  # --force: drop the entry the plan found; the key stays
+            self.cache.force_remove(node.cls.name, plan.key)
+            plan.manifest = None
         rep.key = plan.key
         t0 = time.perf_counter()
         rep.start_s = t0 - self._t0
@@ -194,11 +194,12 @@ class Runner:
         rep = StageReport(sid=sid, type=node.type, level="frame")
         t0 = time.perf_counter()
         rep.start_s = t0 - self._t0
+        plan = self.plans[sid] = self.planner.plan(sid, self.artifacts)
         if sid in self.settings.force:
-            for fp in self.planner.plan(sid, self.artifacts).frame_plans.values():
+            for fp in plan.frame_plans.values():
                 if fp.key:
                     self.cache.force_remove(node.cls.name, fp.key)
-        plan = self.plans[sid] = self.planner.plan(sid, self.artifacts)
+                    fp.manifest = None
         config_json = canonical_json(self.config.slice(sid))
         stage_ref = f"{node.cls.__module__}:{node.cls.__qualname__}"
         results: dict[str, dict] = {}

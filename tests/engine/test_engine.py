@@ -134,6 +134,26 @@ def test_force_recomputes_and_until_stops(flight, tmp_path):
     assert list(r2["stages"]) == ["src", "square"]
 
 
+def test_force_plans_each_stage_once_and_recomputes_every_frame(flight, tmp_path, monkeypatch):
+    from collections import Counter
+
+    from levee_inspect.plan import Planner
+
+    make_runner(flight, tmp_path).run()
+    calls = Counter()
+    orig = Planner.plan
+
+    def counting(self, sid, artifacts):
+        calls[sid] += 1
+        return orig(self, sid, artifacts)
+
+    monkeypatch.setattr(Planner, "plan", counting)
+    r = make_runner(flight, tmp_path, force=("square", "sum")).run()
+    assert r["stages"]["square"]["cache"] == "miss" and r["stages"]["square"]["frames_computed"] == 5
+    assert r["stages"]["sum"]["cache"] == "miss"
+    assert calls["square"] == 1 and calls["sum"] == 1, calls
+
+
 def test_concurrent_publish_keeps_cache_valid(flight, tmp_path):
     import threading
 
