@@ -27,6 +27,11 @@ class StageConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
 
+    def check_across(self, stages: dict[str, StageConfig]) -> tuple[str, str, str] | None:
+        """A setting of this slice that another stage's slice must support (stages: stage id -> its validated
+        config, this one included): (key, problem, fix) when it does not, else None. Called by resolve_config."""
+        return None
+
 
 def canonical_json(obj: Any) -> str:
     """Deterministic JSON (sorted keys, no whitespace) used for hashing."""
@@ -120,4 +125,9 @@ def resolve_config(
             loc = exc.errors()[0].get("loc", ())
             origin = sources[sid].get(str(loc[0]) if loc else "", "defaults")
             raise validation_error(exc, cls, raw[sid], path=origin, prefix=sid) from None
+    for sid, cfg in stages.items():  # settings one stage needs from another (e.g. align.time_offset: pose)
+        problem = cfg.check_across(stages)
+        if problem is not None:
+            key, what, fix = problem
+            raise ConfigError(f"{sid}.{key}: {what}", path=sources[sid].get(key, "defaults"), hint=fix)
     return ResolvedConfig(stages=stages, sources=sources, files=[str(f) for f in files])

@@ -48,6 +48,9 @@ class ExtrinsicsConfig(StageConfig):
     max_prior_dev_px: float = Field(40.0, gt=0, description="reject a pair's transform this far (mean corner "
                                     "distance, thermal px) from the rig's nominal mounting")
     use_rig_extrinsics: bool = Field(False, description="skip matching, use the rig file's H and delta_t_std")
+    boresight: bool = Field(False, description="also fit the thermal boresight to the pairs through their own "
+                                               "poses (fit_boresight: least squares, a ray cast per point and "
+                                               "iteration); only align.time_offset: pose uses it, and needs it")
     dense_min_corr: float = Field(0.25, ge=-1, le=1, description="dense: channel correlation a correction needs "
                                                                  "(measured on train pairs)")
     dense_min_gain: float = Field(0.01, ge=0, le=1, description="dense: correlation gain over the prior it needs")
@@ -367,7 +370,7 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
             fallbacks.append({"step": "pooled", "ok": False, "reasons": reasons})
             H = None
     boresight = None
-    if H is not None:
+    if H is not None and cfg.boresight:
         # the same pairs, explained through their own poses (the align stage's per-frame "pose" model)
         boresight = fit_boresight([(r, s[0], s[1]) for r, s in zip(set_rows, sets, strict=True)], info, lidar_dir)
     if H is None:
@@ -386,9 +389,9 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         "residual_px": residual,
         "ok": method != "prior",
         # thermal boresight (deg) fitted to the pairs through their own poses; the rig's nominal one for
-        # the prior; None when measured pairs gave no fit (the align stage's time_offset "pose" uses it and,
-        # without it, shifts H as "pos" does)
-        "thermal_boresight_deg": (boresight["boresight_deg"] if boresight else
+        # the prior; None when measured pairs gave no fit or cfg.boresight is off (the align stage's
+        # time_offset "pose" uses it and, without it, shifts H as "pos" does)
+        "thermal_boresight_deg": (None if not cfg.boresight else boresight["boresight_deg"] if boresight else
                                   list((info.get("thermal_mount") or {}).get("boresight_deg", [0.0, 0.0, 0.0]))
                                   if method == "prior" else None),
         "boresight_fit": boresight,

@@ -30,12 +30,24 @@ class AlignConfig(StageConfig):
     time_offset: Literal["pos", "eq4", "none", "pose"] = Field(
         "pos", description="eq. 4 of the paper, POS velocity, or off (a shift of the calibrated H); pose: each "
                            "frame's own thermal and RGB poses with the calibrated boresight, through the DSM "
-                           "(geometry.timeoffset.pose_homography; the attitude change over delta_t included)")
+                           "(geometry.timeoffset.pose_homography; the attitude change over delta_t included; needs "
+                           "extrinsics.boresight: true)")
     lidar_view: Literal["ortho", "direct"] = Field("ortho", description="which LiDAR image rank uses")
     direct_too: bool = Field(False, description="also render the direct projection (for comparison)")
     rgb_jpeg_quality: int = Field(90, ge=50, le=100)
     lidar_step_px: int = Field(4, ge=1, le=8, description="cast LiDAR rays every n-th pixel, then upsample; "
                                                          "a LiDAR cell (8 returns) spans several thermal px")
+
+    def check_across(self, stages):
+        # pose reads the boresight that the extrinsics stage fits only when asked (extrinsics.boresight). The
+        # class is matched by name: importing imaging.calibration here would put the whole matching chain
+        # (and torch) into align's cache key
+        off = [sid for sid, c in stages.items()
+               if type(c).__name__ == "ExtrinsicsConfig" and not getattr(c, "boresight", True)]
+        if self.time_offset == "pose" and off:
+            return ("time_offset", f"pose needs {off[0]}.boresight: true (the boresight fit it uses is off)",
+                    f"add --set {off[0]}.boresight=true, or set it in the config file")
+        return None
 
 
 class Align(FrameStage):
@@ -74,7 +86,8 @@ class Align(FrameStage):
         gsd = cam_t.gsd_m(agl)
         mode = self.config.time_offset
         boresight = ext.get("thermal_boresight_deg")
-        # pose needs the boresight the extrinsics stage fits; without it (a rig file's H) the POS shift
+        # pose needs the boresight the extrinsics stage fits (extrinsics.boresight, checked with the config);
+        # without it (a rig file's H, no measured pair) the POS shift
         frame_model = "pos (no calibrated boresight)" if mode == "pose" and boresight is None else mode
         # the shift of the shift modes (recorded in pose mode too: the compensation eq. 4 would apply)
         shift = time_offset_shift_px("pos" if mode == "pose" else mode, row["delta_t_s"], ext["delta_t_std_s"],

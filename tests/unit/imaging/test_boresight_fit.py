@@ -56,3 +56,30 @@ def test_fit_boresight_recovers_the_true_mount_despite_each_pairs_own_attitude_c
     res = fit_boresight(noisy, INFO, None)
     assert np.abs(np.asarray(res["boresight_deg"]) - TRUE_B).max() < 0.02
     assert fit_boresight([], INFO, None) is None
+
+
+def _calibrate(monkeypatch, boresight: bool, calls: list):
+    """calibrate_extrinsics on three synthetic pairs (their registration stubbed with the exact points)."""
+    from levee_inspect.imaging import calibration as cal
+
+    rng = np.random.default_rng(4)
+    samples = [_pair(rng, k) for k in range(3)]
+    rows = [dict(r, stem=f"TIR_{k:04d}", delta_t_s=0.12) for k, (r, _uv, _q) in enumerate(samples)]
+    by_stem = {r["stem"]: (uv, q) for r, (_r, uv, q) in zip(rows, samples, strict=True)}
+    monkeypatch.setattr(cal, "choose_pairs", lambda rows, *a: ([0, 1, 2], [0, 1, 2]))
+    monkeypatch.setattr(cal, "_calibrate_pair", lambda row, *a: (
+        {"frame": row["stem"], "delta_t_s": 0.12, "method": "mi", "ok": True, "n_matches": 0, "n_inliers": 0,
+         "steps": []}, by_stem[row["stem"]], 0.0))
+    monkeypatch.setattr(cal, "fit_boresight", lambda *a: calls.append(1) or fit_boresight(*a))
+    return cal.calibrate_extrinsics(rows, INFO, None, cal.ExtrinsicsConfig(boresight=boresight))
+
+
+def test_the_boresight_fit_runs_only_when_extrinsics_boresight_is_on(monkeypatch):
+    calls: list = []
+    off = _calibrate(monkeypatch, False, calls)
+    assert calls == [] and off["thermal_boresight_deg"] is None and off["boresight_fit"] is None
+    on = _calibrate(monkeypatch, True, calls)
+    assert calls == [1]
+    assert on["thermal_boresight_deg"] == pytest.approx(list(TRUE_B), abs=2e-3)
+    # the pooled homography, what every other mode uses, does not depend on the switch
+    assert on["H_thermal_to_rgb"] == off["H_thermal_to_rgb"] and on["method"] == off["method"] == "mi"
