@@ -122,7 +122,6 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scen
     from levee_inspect.geometry.pose import CameraPose, Mounting
     from levee_inspect.geometry.rasters import Raster
     from levee_inspect.geometry.timeoffset import pose_homography, with_boresight
-    from levee_inspect.imaging.geometric_checks import corner_error_px
     from levee_inspect.io.artifacts.lidar import read_rasters
 
     rec = json.loads((run_dir / "run.json").read_text())
@@ -212,34 +211,70 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scen
     summ = {m: {"centre_nuc_median_px": med(v["nuc_c"]), "centre_normal_median_px": med(v["nor_c"]),
                 "corners_nuc_median_px": med(v["nuc_k"]), "corners_normal_median_px": med(v["nor_k"]),
                 "n_nuc": len(v["nuc_c"]), "n_normal": len(v["nor_c"])} for m, v in per.items()}
-    # the calibrated H at delta_t = 0 against the truth's (level flight, ref altitude)
-    mid = rows[sorted(rows)[len(rows) // 2]]
-    gsd_ref = cam_t.gsd_m(float(text["ref_altitude_m"]))
-    s0 = time_offset_shift_px("pos", 0.0, ext["delta_t_std_s"], mid["speed_mps"], mid["yaw_deg"], mid["velocity_w"],
-                              mid["R_wc"], gsd_ref)
-    H0 = frame_homography(H_cal, s0)
-    written = text.get("rgb_size_written")
-    full = written is None or int(written[0]) == 6252
-    H_true = np.asarray(text["H_thermal_to_rgb" if full or cam_r.width == 6252 else "H_thermal_to_rgb_written_size"])
-    centre = np.array([[cam_t.cx, cam_t.cy]])
-    centre_err = lambda H: float(np.linalg.norm(apply_h(np.linalg.inv(H_true) @ H, centre) - centre))  # noqa: E731
     out = {"modes": {m: summ[m] for m in names}, "pos_floor": summ["floor"], "relief_parallax_px": summ["relief"],
            "truth_rgb_pose": "simulator (true pose at t_RGB)" if rgb_true is not None else "POS (ingest)",
            "true_relative_rotation_px": med(rel_rot) if rel_rot else None,
            "truth_pos_vs_true_centre_px": med(truth_diff) if truth_diff else None,
-           # corner_error_px measures in thermal px through H_true^-1
-           "extrinsic_corner_err_px": float(corner_error_px(H0, H_true, w, h)), "extrinsic_centre_err_px": centre_err(H0),
            "lidar_ground_err_px": {k: med(v) for k, v in lid.items()}, "extrinsics_method": ext["method"],
-           "delta_t_std_s": ext["delta_t_std_s"], "delta_t_std_true_s": text["delta_t_std_s"], "boresight": None}
+           "delta_t_std_s": ext["delta_t_std_s"], "delta_t_std_true_s": text["delta_t_std_s"]}
+    out.update(extrinsic_errors(ext, rows, info, truth))
+    return out
+
+
+def extrinsic_errors(ext: dict, rows: dict, info: dict, truth: Path, agl_m: float | None = None) -> dict:
+    """The extrinsics of extrinsics.json (ext) against truth/extrinsics.yaml, in thermal px: the calibrated H
+    brought to delta_t = 0 (the mid frame's velocity, the truth's reference altitude) at the four corners (mean)
+    and the centre; and, when ext has a fitted boresight, that boresight's own map at the truth's reference
+    geometry (level, flat, ref altitude, no delta_t). rows: {stem: frame row}, info: flight.json.
+    agl_m: the flight's height above ground when it is not the reference altitude (a 40 m flight): the
+    calibrated H is then compared with the true mount's map at that height (level, flat, from the true
+    boresight) and delta_t is undone at that height's GSD, since both the lever-arm parallax and the
+    delta_t shift in px scale with 1 / height."""
+    from levee_inspect.geometry.alignment import (
+        apply_h,
+        frame_homography,
+        ground_homography,
+        time_offset_shift_px,
+    )
+    from levee_inspect.geometry.camera import CameraModel
+    from levee_inspect.geometry.pose import CameraPose, Mounting
+    from levee_inspect.imaging.geometric_checks import corner_error_px
+
+    text = yaml.safe_load((truth / "extrinsics.yaml").read_text())
+    cam_t = CameraModel.from_dict(info["thermal_cam"])
+    cam_r = CameraModel.from_dict(info["rgb_cam"])
+    w, h = cam_t.width, cam_t.height
+    mid = rows[sorted(rows)[len(rows) // 2]]
+    gsd_ref = cam_t.gsd_m(float(agl_m if agl_m is not None else text["ref_altitude_m"]))
+    s0 = time_offset_shift_px("pos", 0.0, ext["delta_t_std_s"], mid["speed_mps"], mid["yaw_deg"], mid["velocity_w"],
+                              mid["R_wc"], gsd_ref)
+    H0 = frame_homography(np.asarray(ext["H_thermal_to_rgb"]), s0)
+    written = text.get("rgb_size_written")
+    full = written is None or int(written[0]) == 6252
+    H_true = np.asarray(text["H_thermal_to_rgb" if full or cam_r.width == 6252 else "H_thermal_to_rgb_written_size"])
+    nominal = Mounting.from_dict(info["thermal_mount"])
+    rgb_mount = Mounting.from_dict(info.get("rgb_mount"))
+
+    def level_map(boresight_deg, h_m: float) -> np.ndarray:  # level flight over flat ground h_m below, no delta_t
+        imu = np.array([0.0, 0.0, float(h_m)])
+        p_t = CameraPose.from_pos(imu, 0.0, 0.0, 0.0, Mounting(nominal.lever_arm_m, tuple(boresight_deg)))
+        return ground_homography(cam_t, p_t, cam_r, CameraPose.from_pos(imu, 0.0, 0.0, 0.0, rgb_mount), 0.0)
+
+    H_true_b = H_true
+    if agl_m is not None:
+        H_true = level_map(text["thermal_boresight_true_deg"], agl_m)
+    centre = np.array([[cam_t.cx, cam_t.cy]])
+    centre_err = lambda H, Ht=H_true: float(np.linalg.norm(apply_h(np.linalg.inv(Ht) @ H, centre) - centre))  # noqa: E731
+    # corner_error_px measures in thermal px through H_true^-1
+    out = {"extrinsic_corner_err_px": float(corner_error_px(H0, H_true, w, h)), "extrinsic_centre_err_px": centre_err(H0),
+           "boresight": None}
+    boresight = ext.get("thermal_boresight_deg")
     if boresight is not None:
-        # the fitted boresight's own map at the truth's reference geometry (level, flat, ref altitude, no delta_t)
-        imu = np.array([0.0, 0.0, float(text["ref_altitude_m"])])
-        p_t = CameraPose.from_pos(imu, 0.0, 0.0, 0.0, Mounting(nominal.lever_arm_m, tuple(boresight)))
-        p_r = CameraPose.from_pos(imu, 0.0, 0.0, 0.0, rgb_mount)
-        H_b = ground_homography(cam_t, p_t, cam_r, p_r, 0.0)
+        H_b = level_map(boresight, float(text["ref_altitude_m"]))
         out["boresight"] = {"fitted_deg": [float(v) for v in boresight],
                             "true_deg": [float(v) for v in text["thermal_boresight_true_deg"]],
-                            "corner_err_px": float(corner_error_px(H_b, H_true, w, h)), "centre_err_px": centre_err(H_b)}
+                            "corner_err_px": float(corner_error_px(H_b, H_true_b, w, h)),
+                            "centre_err_px": centre_err(H_b, H_true_b)}
     return out
 
 
