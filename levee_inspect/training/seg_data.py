@@ -225,12 +225,20 @@ class AugmentConfig:
     # Positive-aware sampling: with this probability a crop is placed so that it holds a random target
     # pixel (targets are rare: NUAA-SIRST's are 0.06 % of the pixels); the others are placed uniformly.
     pos_fraction: float = 0.0
+    # How a mask is brought to a reduced scale. None: nearest neighbour (the recipes before 2026-12-21),
+    # which keeps one full-resolution pixel in 1/s^2: at input_scale 0.25 a 1-3 px wide leakage trickle
+    # keeps a scattered fraction of its pixels, or none, while INTER_AREA keeps it visible in the image.
+    # A number c: the mask is area-averaged like the image and a cell is a target where targets cover at
+    # least c of it (a cell is valid where ignore pixels cover less than half of it).
+    mask_coverage: float | None = None
 
     def __post_init__(self):
         if (self.crop_size != 0 and self.crop_size < 16) or not (0 < self.scale_min <= self.scale_max):
             raise ConfigError("bad augmentation: crop_size 0 (whole frame) or >= 16, and 0 < scale_min <= scale_max")
         if not 0.0 <= self.pos_fraction <= 1.0:
             raise ConfigError("bad augmentation: pos_fraction must be in [0, 1]")
+        if self.mask_coverage is not None and not 0.0 < self.mask_coverage <= 1.0:
+            raise ConfigError("bad augmentation: mask_coverage must be in (0, 1] or null")
 
 
 # Stretch limits of the contrast jitter come from a per-frame table of percentiles (0.1-point steps),
@@ -340,8 +348,7 @@ class Augmenter:
         h, w = img.shape
         nh, nw = max(int(round(h * s)), 1), max(int(round(w * s)), 1)
         img = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
-        m = cv2.resize(mask, (nw, nh), interpolation=cv2.INTER_NEAREST)
-        v = cv2.resize(valid, (nw, nh), interpolation=cv2.INTER_NEAREST)
+        m, v = resize_mask(mask, valid, (nw, nh), cfg.mask_coverage if s < 1 else None)
         ch, cw = self.out_hw
         if nh < ch or nw < cw:
             ph, pw = max(ch - nh, 0), max(cw - nw, 0)
@@ -365,6 +372,21 @@ class Augmenter:
         if cfg.vflip and rng.random() < 0.5:
             img, m, v = img[::-1], m[::-1], v[::-1]
         return np.ascontiguousarray(img), np.ascontiguousarray(m) > 0, np.ascontiguousarray(v) > 0
+
+
+def resize_mask(mask: np.ndarray, valid: np.ndarray, size_wh: tuple[int, int],
+                coverage: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Target and valid masks (uint8 {0, 1}) at size_wh = (w, h): nearest neighbour (coverage None), or
+    area-averaged with a target where target pixels cover at least `coverage` of the cell and valid where
+    ignore pixels cover less than half of it (AugmentConfig.mask_coverage)."""
+    import cv2
+
+    if coverage is None:
+        return (cv2.resize(mask, size_wh, interpolation=cv2.INTER_NEAREST),
+                cv2.resize(valid, size_wh, interpolation=cv2.INTER_NEAREST))
+    mf = cv2.resize((np.asarray(mask) > 0).astype(np.float32), size_wh, interpolation=cv2.INTER_AREA)
+    vf = cv2.resize(np.asarray(valid, dtype=np.float32), size_wh, interpolation=cv2.INTER_AREA)
+    return (mf >= coverage - 1e-6).astype(np.uint8), (vf > 0.5).astype(np.uint8)
 
 
 class BatchLoader:

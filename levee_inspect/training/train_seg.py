@@ -76,6 +76,9 @@ class TrainingConfig(BaseModel):
     max_minutes: float | None = Field(None, gt=0)  # stop cleanly after this much wall time
     steps_per_epoch: int | None = Field(None, ge=1)  # None: one pass over the training split
     pos_fraction: float = Field(0.0, ge=0, le=1)  # crops placed to hold a target pixel (positive-aware)
+    # masks at a reduced scale: null = nearest neighbour; c = area-averaged, target where covered >= c
+    # (thin trickles survive input_scale 0.25; seg_data.resize_mask)
+    mask_coverage: float | None = Field(None, gt=0, le=1)
     checkpoint_minutes: float = Field(5.0, gt=0)  # last.pt inside an epoch at least this often
     channels_last: bool = True
     prefetch: int = Field(2, ge=0)  # batches built ahead by a background thread (0: inline)
@@ -226,7 +229,7 @@ def train(
         AugmentConfig(
             crop_size=tc.crop_size, scale_min=tc.scale_min, scale_max=tc.scale_max, hflip=tc.hflip,
             vflip=tc.vflip, contrast_jitter=tc.contrast_jitter, base_scale=tc.input_scale,
-            pos_fraction=tc.pos_fraction,
+            pos_fraction=tc.pos_fraction, mask_coverage=tc.mask_coverage,
         ),
         cache_dir=tc.cache_dir,
     )

@@ -395,3 +395,27 @@ def test_init_weights_starts_from_a_checkpoint_and_refuses_another_model(tmp_pat
         train(wider, data, tmp_path / "c", progress=False)
     with pytest.raises(InputError, match="init_weights"):
         train(_tiny_cfg(epochs=1, steps_per_epoch=1, init_weights="no_such.pt"), data, tmp_path / "d", progress=False)
+
+
+def test_area_masks_keep_a_thin_trickle_that_nearest_neighbour_erases():
+    """At input_scale 0.25 nearest neighbour keeps every 4th row: a 2 px wide trickle on rows 201-202
+    vanishes from the target while the area-resized image still shows it (AugmentConfig.mask_coverage)."""
+    from levee_inspect.training.seg_data import resize_mask
+
+    mask = np.zeros((512, 640), np.uint8)
+    mask[201:203, 100:400] = 1  # 2 px wide, 300 px long
+    valid = np.ones_like(mask)
+    near, _ = resize_mask(mask, valid, (160, 128), None)
+    area, v = resize_mask(mask, valid, (160, 128), 0.25)
+    assert near.sum() == 0
+    assert area.sum() == 75 and set(np.nonzero(area)[0]) == {50}  # one row of cells, 300 / 4 long
+    assert v.all()
+    # a large region keeps its area within one cell ring; ignore pixels covering most of a cell make it invalid
+    big = np.zeros((512, 640), np.uint8)
+    big[100:300, 200:400] = 1
+    ign = np.ones_like(big)
+    ign[0:40, 0:40] = 0
+    a, v2 = resize_mask(big, ign, (160, 128), 0.25)
+    assert a.sum() == 50 * 50 and (~v2.astype(bool)).sum() == 100
+    with pytest.raises(ConfigError, match="mask_coverage"):
+        AugmentConfig(mask_coverage=1.5)
