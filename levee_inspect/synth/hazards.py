@@ -8,12 +8,18 @@ with height), shadow (ground shadow of a tall object), puddle (standing water), 
 (building), vehicle. Drainage wells and concrete-roofed buildings are scene furniture (listed
 in the truth too, as class well / building).
 
-Simulator v2 (cfg.sim_version >= 2, no extra random draws): seeps record their source (graded
-wetness in the thermal model), boils get a ring of wet disturbed soil, and every shadow also covers
-the ground it shaded LAG_H hours earlier (a weaker, lagging thermal shadow; SceneObject.core is the
-shadow now, which RGB draws).
+Simulator v2 (cfg.sim_version >= 2): seeps record their source (graded wetness in the thermal
+model), boils get a ring of wet disturbed soil, and every shadow also covers the ground it shaded
+LAG_H hours earlier (a weaker, lagging thermal shadow; SceneObject.core is the shadow now, which RGB
+draws). Water runs downhill (_v2_hazard_physics, after every object is placed, drawing only from an
+rng of its own seeded by the scene seed, so v1 scenes and the placement of every v2 object are
+unchanged): most boils get a plume, a tapering channel of flowing water leaving the boil by steepest
+descent of the DTM (1-6 m beyond the ring); a leakage trickle starts on the land-side slope and is
+routed the same way (3-10 cm wide, 2-8 m); backflow spreads from its well along the road edge and
+ditch (elongated along the levee, graded away from the well).
 
-Public API: SceneObject; place_objects(rng, levee, cfg, a_range, sun_el, sun_az, lag_sun=None) -> list[SceneObject].
+Public API: SceneObject; place_objects(rng, levee, cfg, a_range, sun_el, sun_az, lag_sun=None) -> list[SceneObject];
+route_downhill(height, start_xy, length_m, rng, init_dir, ...) -> (K, 2) points.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from levee_inspect.synth.shapes import Blobs, Box, Capsule, Disk, Shape, Shifted, Union
+from levee_inspect.synth.shapes import Blobs, Box, Capsule, Channel, Disk, Shape, Shifted, Union
 from levee_inspect.synth.terrain import ROAD_D, TOE_D, WELL_D, Levee
 
 TALL = ("tree", "metal_roof", "building", "vehicle")
@@ -44,6 +50,7 @@ class SceneObject:
     lag_shade: float = 0.45  # v2 shadows: shade left on the ground where the shadow lay earlier
     source_xy: tuple[float, float] | None = None  # v2 seepage: where the water comes out (wettest, coldest)
     core_r: float = 0.0  # v2 piping: radius of the boil itself inside its ring of wet, disturbed soil
+    plume: Shape | None = None  # v2 piping: the channel of flowing water leaving the boil (part of shape)
 
 
 def _lumps(rng, n=3, amp=0.18):
@@ -108,20 +115,195 @@ def _road_angle(lv: Levee) -> float:
     return float(np.arctan2(lv.e_a[1], lv.e_a[0]))
 
 
-def _v2_hazard_physics(objs: list[SceneObject], levee: Levee) -> None:
-    """v2 (no random draws, so v1 scenes stay as they were): a seep grades from its source, the
-    blob centre nearest the levee (the water comes out at the toe and runs away from it); a piping
-    boil gets a ring of wet, disturbed soil 0.8 x its radius wide around the boil."""
-    for o in objs:
+FLAT_GRAD = 1e-3  # |grad z| below this the ground is flat: water keeps its direction
+PLUME_P = 0.8  # share of boils with a plume
+TRICKLE_SLOPE_D = (-15.0, -9.0)  # where a v2 trickle starts on the land-side slope (d, m; v1's range)
+
+
+def _grad(height, x: float, y: float, h: float = 0.05) -> np.ndarray:
+    xs = np.array([x + h, x - h, x, x])
+    ys = np.array([y, y, y + h, y - h])
+    z = height(xs, ys)
+    return np.array([(z[0] - z[1]) / (2 * h), (z[2] - z[3]) / (2 * h)])
+
+
+def _rot(v: np.ndarray, a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+def route_downhill(height, start_xy, length_m: float, rng: np.random.Generator, init_dir, step_m: float = 0.2,
+                   meander_rad: float = 0.25, max_turn_rad: float = 0.75, flat_grad: float = FLAT_GRAD) -> np.ndarray:
+    """(K, 2) points of water running from start_xy over the height field height(x, y) (arrays in,
+    arrays out): each step of step_m goes down the steepest descent, blended with the water's own
+    direction (inertia), and turned by a meander angle (AR(1), innovations meander_rad, at most
+    max_turn_rad) that deviates from that direction without accumulating. On flat ground (|grad| <
+    flat_grad) the water keeps its direction; where a step would climb it turns along the contour,
+    and where that climbs too it stops (it pools). The height never increases along the path."""
+    p = np.asarray(start_xy, np.float64)
+    d = np.asarray(init_dir, np.float64)
+    d = d / max(np.hypot(*d), 1e-12)
+    z = float(height(p[:1], p[1:])[0])
+    pts = [p]
+    theta = 0.0
+    along = None
+    for _ in range(int(np.ceil(length_m / step_m - 1e-9))):
+        g = _grad(height, p[0], p[1])
+        gn = float(np.hypot(*g))
+        if gn > flat_grad:
+            d = 0.3 * d - g / gn
+            d = d / max(np.hypot(*d), 1e-12)
+        theta = float(np.clip(0.75 * theta + rng.normal(0.0, meander_rad), -max_turn_rad, max_turn_rad))
+        dd = _rot(d, theta)
+        q = p + step_m * dd
+        zq = float(height(q[:1], q[1:])[0])
+        if zq > z + 1e-6:  # would climb: follow the contour at q, the side nearer the water's direction
+            gq = _grad(height, q[0], q[1])
+            if float(np.hypot(*gq)) <= flat_grad:
+                break
+            t = np.array([-gq[1], gq[0]]) / float(np.hypot(*gq))
+            ref = d if along is None else along  # once along a contour (a ditch floor), keep that way
+            dd = t if t @ ref >= 0 else -t
+            along = dd
+            q = p + step_m * dd
+            zq = float(height(q[:1], q[1:])[0])
+            if zq > z + 1e-6:
+                break
+            d, theta = dd, 0.0
+        pts.append(q)
+        p, z = q, zq
+    return np.array(pts)
+
+
+class _Clearance:
+    """Is a new outline clear of the other objects' outlines (0.3 m apart)? Outlines computed once."""
+
+    def __init__(self, objs: list[SceneObject]):
+        self.objs = objs
+        self.polys: dict[int, object] = {}
+
+    def clear(self, shape: Shape, skip: tuple[int, ...]) -> bool:
+        x0, y0, x1, y1 = shape.bbox
+        mine = None
+        for k, o in enumerate(self.objs):
+            if k in skip:
+                continue
+            a0, b0, a1, b1 = o.shape.bbox
+            if not (x0 - 0.3 < a1 and x1 + 0.3 > a0 and y0 - 0.3 < b1 and y1 + 0.3 > b0):
+                continue
+            if k not in self.polys:
+                self.polys[k] = o.shape.polygon()
+            mine = shape.polygon().buffer(0.3) if mine is None else mine
+            if mine.intersects(self.polys[k]):
+                return False
+        return True
+
+    def changed(self, k: int) -> None:
+        self.polys.pop(k, None)
+
+
+def _plume(o: SceneObject, levee: Levee, rng: np.random.Generator, room: _Clearance, k: int) -> Channel | None:
+    """The channel leaving boil o down the terrain, or None (no room, or the water pools at once)."""
+    disk = o.shape
+    g = _grad(levee.dtm_z, disk.cx, disk.cy)
+    gn = float(np.hypot(*g))
+    L = float(rng.uniform(1.0, 6.0)) + (disk.r - 0.7 * o.core_r)  # 1-6 m beyond the ring
+    hw0 = float(np.clip(0.3 * o.core_r, 0.04, 0.15))
+    hw1 = hw0 * float(rng.uniform(0.3, 0.55))
+    for _ in range(4):
+        # on flat ground (fields, the ditch floor) the water leaves away from the levee
+        down = -g / gn if gn > FLAT_GRAD else _rot(-levee.e_c, float(rng.uniform(-0.8, 0.8)))
+        start = np.array([disk.cx, disk.cy]) + 0.7 * o.core_r * down
+        pts = route_downhill(levee.dtm_z, start, L, rng, down)
+        if np.hypot(pts[:, 0] - disk.cx, pts[:, 1] - disk.cy).max() < disk.r + 0.5:
+            continue  # pooled inside the ring (or within 0.5 m of it)
+        ch = Channel(pts, hw0, hw1)
+        if room.clear(ch, skip=(k,)):
+            return ch
+    return None
+
+
+def _trickle(o: SceneObject, levee: Levee, rng: np.random.Generator, room: _Clearance, k: int) -> Channel | None:
+    """The trickle routed down the land-side slope from a source near o's (v1) start, same length and width."""
+    pts0 = np.asarray(o.shape.points)
+    a1, d = levee.offset(pts0[:, 0], pts0[:, 1])
+    L = float(np.clip(abs(d[0] - d[-1]), 2.0, 8.0))
+    hw = float(o.shape.hw)
+    for attempt in range(12):
+        a0 = float(a1[0]) + (float(rng.uniform(-3.0, 3.0)) if attempt else 0.0)
+        lo = max(TRICKLE_SLOPE_D[0], TOE_D + 0.2 + 0.9 * L)  # the whole trickle fits on the slope
+        d0 = float(rng.uniform(lo, max(TRICKLE_SLOPE_D[1], lo + 1.0)))
+        src = np.array(levee.at(a0, d0), np.float64)
+        pts = route_downhill(levee.dtm_z, src, L, rng, -levee.e_c)
+        if len(pts) < 2:
+            continue
+        ch = Channel(pts, hw, hw)
+        if room.clear(ch, skip=(k,)):
+            return ch
+    return None
+
+
+def _backflow(o: SceneObject, levee: Levee, rng: np.random.Generator, room: _Clearance, k: int,
+              well_k: tuple[int, ...]) -> Channel:
+    """Water welling out of the drainage well at o's last centre, spread as a film along the road edge
+    and ditch (the levee direction), one way or both ways: its centre line wanders with the micro relief,
+    its width is ragged and thins away from the well."""
+    cx, cy = (float(v) for v in o.shape.centers[-1])
+    aw, dw = (float(v[0]) for v in levee.offset(np.array([cx]), np.array([cy])))
+    sh = None
+    for _ in range(6):
+        L = float(rng.uniform(3.0, 14.0))  # farther along the ditch, wider (about v1's water volume)
+        hw0 = 1.18 * (float(rng.uniform(0.3, 0.55)) + 0.035 * L)  # the well end covers the well cover
+        both = rng.random() < 0.35
+        sgn = 1.0 if rng.random() < 0.5 else -1.0
+        drift = float(rng.uniform(-0.1, 0.35))  # toward the ditch (+d) or the road (-d)
+        n = int(np.ceil(L / 0.3)) + 1
+        t = np.linspace(-L / 2, L / 2, n) if both else np.linspace(0.0, L, n)
+        u = np.abs(t) / max(np.abs(t).max(), 1e-9)
+        rag = np.convolve(rng.normal(0.0, 0.3, n + 4), np.ones(5) / 5, mode="valid")  # ~1.5 m scale
+        hw = hw0 * (1.0 - 0.5 * u) * np.exp(np.clip(rag, -0.35, 0.35))
+        dd = dw + drift * u * L / 4.0 + np.cumsum(rng.normal(0.0, 0.04, n))
+        pts = np.array([levee.at(aw + sgn * ti, di) for ti, di in zip(t, dd, strict=True)])
+        sh = Channel(pts, 0.0, 0.0, widths=hw)
+        if room.clear(sh, skip=(k, *well_k)):
+            break
+    return sh
+
+
+def _v2_hazard_physics(objs: list[SceneObject], levee: Levee, rng: np.random.Generator | None = None) -> None:
+    """v2: a seep grades from its source, the blob centre nearest the levee (the water comes out at
+    the toe and runs away from it); a piping boil gets a ring of wet, disturbed soil 0.8 x its radius
+    wide around the boil. With rng (its own, never the scene's): plumes, routed trickles and backflow
+    along the ditch (module docstring)."""
+    room = _Clearance(objs)
+    wells = [k for k, o in enumerate(objs) if o.cls == "well"]
+    for k, o in enumerate(objs):
         if o.cls == "seepage" and isinstance(o.shape, Blobs):
             _, d = levee.offset(o.shape.centers[:, 0], o.shape.centers[:, 1])
-            k = int(np.argmax(d))
-            o.source_xy = (float(o.shape.centers[k, 0]), float(o.shape.centers[k, 1]))
+            j = int(np.argmax(d))
+            o.source_xy = (float(o.shape.centers[j, 0]), float(o.shape.centers[j, 1]))
         elif o.cls == "piping" and isinstance(o.shape, Disk) and o.core_r == 0.0:
             sh = o.shape
             o.core_r = float(sh.r)
             o.shape = Disk(sh.cx, sh.cy, float(sh.r * 1.8), sh.lumps)
             o.edge_m = max(o.edge_m, 0.1 * sh.r)
+            if rng is not None and rng.random() < PLUME_P:
+                ch = _plume(o, levee, rng, room, k)
+                if ch is not None:
+                    o.plume = ch
+                    o.shape = Union(o.shape, ch)
+                    room.changed(k)
+        elif rng is not None and o.cls == "leakage" and isinstance(o.shape, Capsule):
+            ch = _trickle(o, levee, rng, room, k)
+            if ch is not None:
+                o.shape = ch
+                room.changed(k)
+        elif rng is not None and o.cls == "backflow" and isinstance(o.shape, Blobs):
+            cx, cy = o.shape.centers[-1]
+            wk = tuple(j for j in wells if np.hypot(objs[j].shape.cx - cx, objs[j].shape.cy - cy) < 1e-6)
+            o.shape = _backflow(o, levee, rng, room, k, wk)
+            o.source_xy = (float(cx), float(cy))
+            room.changed(k)
 
 
 def place_objects(rng: np.random.Generator, levee: Levee, cfg, a_range: tuple[float, float],
@@ -269,7 +451,8 @@ def place_objects(rng: np.random.Generator, levee: Levee, cfg, a_range: tuple[fl
         try_place(mk, tries=10)
 
     if getattr(cfg, "sim_version", 1) >= 2:
-        _v2_hazard_physics(objs, levee)
+        # the forms of running water draw from their own rng: the scene rng and every placement stay as in v1
+        _v2_hazard_physics(objs, levee, np.random.default_rng([abs(int(cfg.seed)), 0x60F1]))
 
     # shadows of every tall object while the sun is up; v2: the ground stays cool for a while where
     # the shadow lay earlier (thermal lag), so the thermal footprint is the shadow now plus the shadow

@@ -2,7 +2,7 @@
 
 Every shape gives an approximate signed distance sd(x, y) (metres, > 0 inside), a bounding
 box, and an exact-enough shapely polygon (the truth outline, the sd = 0 contour).
-Public API: Disk, Box, Capsule, Blobs, Shifted, Union; membership(sd, edge_m).
+Public API: Disk, Box, Capsule, Channel, Blobs, Shifted, Union; membership(sd, edge_m).
 """
 
 from __future__ import annotations
@@ -215,4 +215,144 @@ class Union(Shape):
 
     def polygon(self) -> Polygon:
         u = self.a.polygon().union(self.b.polygon())
+        return u if u.geom_type == "Polygon" else max(u.geoms, key=lambda g: g.area)
+
+
+@dataclass
+class Channel(Shape):
+    """Water along a polyline (simulator v2: a leakage trickle, a boil's plume, a backflow film): half
+    width tapering linearly with the arc length from hw0 at the first point to hw1 at the last, or,
+    with `widths` (one half width per point), interpolated between the points (a ragged film).
+    sd = hw(s) - distance to the line, s the arc length of the nearest point on it.
+
+    A coarse raster (CELL_M cells over the bounding box and PAD_M around it) holds each cell's distance
+    to the line and its nearest segment. Within BAND_M of the outline (where membership and the outline
+    are decided) the distance is exact: that segment and its two neighbours are tested; deep inside and
+    farther out it is the raster's (within ~6 cm up to PAD_M; coarser beyond, where no caller looks).
+    A query costs one raster look-up per point and three segment tests per point near the outline,
+    whatever the channel's length."""
+
+    points: np.ndarray  # (K, 2), K >= 2
+    hw0: float
+    hw1: float
+    widths: np.ndarray | None = None  # (K,) half width at each point (overrides the linear taper)
+
+    CELL_M = 0.05
+    PAD_M = 1.6
+    BAND_M = 0.1
+
+    def __post_init__(self) -> None:
+        from scipy.ndimage import distance_transform_edt
+
+        p = np.asarray(self.points, dtype=np.float64)
+        self.points = p
+        seg = np.diff(p, axis=0)
+        self._len = np.hypot(seg[:, 0], seg[:, 1])
+        self._cum = np.concatenate([[0.0], np.cumsum(self._len)])
+        self.length_m = float(self._cum[-1])
+        if self.widths is None:
+            self._hw = self.hw0 + (self.hw1 - self.hw0) * self._cum / max(self.length_m, 1e-9)
+        else:
+            self._hw = np.asarray(self.widths, dtype=np.float64)
+            self.hw0, self.hw1 = float(self._hw[0]), float(self._hw[-1])
+        self._dhw = float(np.abs(np.diff(self._hw)).max()) if len(self._hw) > 1 else 0.0
+        h = float(self._hw.max())
+        self.bbox = (p[:, 0].min() - h, p[:, 1].min() - h, p[:, 0].max() + h, p[:, 1].max() + h)
+        c = self.CELL_M
+        self._x0, self._y0 = self.bbox[0] - self.PAD_M, self.bbox[1] - self.PAD_M
+        nx = int(np.ceil((self.bbox[2] + self.PAD_M - self._x0) / c)) + 1
+        ny = int(np.ceil((self.bbox[3] + self.PAD_M - self._y0) / c)) + 1
+        # every segment drawn as dense dots labelled with its index; each cell -> nearest dot's segment
+        free = np.ones((ny, nx), bool)
+        lab = np.zeros((ny, nx), np.int32)
+        for i in range(len(seg)):
+            t = np.linspace(0.0, 1.0, max(2, int(np.ceil(self._len[i] / (0.5 * c))) + 1))
+            ix = np.clip(np.round((p[i, 0] + t * seg[i, 0] - self._x0) / c).astype(int), 0, nx - 1)
+            iy = np.clip(np.round((p[i, 1] + t * seg[i, 1] - self._y0) / c).astype(int), 0, ny - 1)
+            free[iy, ix] = False
+            lab[iy, ix] = i
+        dist, (jy, jx) = distance_transform_edt(free, return_indices=True)
+        self._seg_of = lab[jy, jx]
+        self._dist = (dist * c).astype(np.float32)
+        self._shape = (ny, nx)
+
+    @property
+    def hw(self) -> float:
+        """The narrowest half width (thermal.annotate_contrasts samples a trickle at this scale)."""
+        return float(self._hw.min())
+
+    def _lookup(self, x: np.ndarray, y: np.ndarray):
+        """Raster look-up at flat points: (distance, nearest segment)."""
+        ny, nx = self._shape
+        ix = np.clip(((x - self._x0) * (1.0 / self.CELL_M) + 0.5).astype(np.int64), 0, nx - 1)
+        iy = np.clip(((y - self._y0) * (1.0 / self.CELL_M) + 0.5).astype(np.int64), 0, ny - 1)
+        flat = iy * nx + ix
+        coarse = self._dist.ravel()[flat].astype(np.float64)
+        x1, y1 = self._x0 + (nx - 1) * self.CELL_M, self._y0 + (ny - 1) * self.CELL_M
+        if x.size and (x.min() < self._x0 or y.min() < self._y0 or x.max() > x1 or y.max() > y1):
+            # beyond the raster: the border cell's distance plus the way out to it
+            ex = np.clip(self._x0 - x, 0, None) + np.clip(x - x1, 0, None)
+            ey = np.clip(self._y0 - y, 0, None) + np.clip(y - y1, 0, None)
+            coarse = coarse + np.hypot(ex, ey)
+        return coarse, self._seg_of.ravel()[flat]
+
+    def _exact(self, x: np.ndarray, y: np.ndarray, s0: np.ndarray):
+        """(distance, arc length of the nearest point) testing segment s0 and its two neighbours."""
+        best = np.full(x.size, np.inf)
+        arc = np.zeros(x.size)
+        nseg = len(self._len)
+        for off in (-1, 0, 1):
+            i = np.clip(s0 + off, 0, nseg - 1)
+            ax, ay = self.points[i, 0], self.points[i, 1]
+            bx, by = self.points[i + 1, 0] - ax, self.points[i + 1, 1] - ay
+            ll = np.maximum(bx * bx + by * by, 1e-12)
+            t = np.clip(((x - ax) * bx + (y - ay) * by) / ll, 0.0, 1.0)
+            d = np.hypot(x - (ax + t * bx), y - (ay + t * by))
+            better = d < best
+            best = np.where(better, d, best)
+            arc = np.where(better, self._cum[i] + t * self._len[i], arc)
+        return best, arc
+
+    def _hw_at(self, arc: np.ndarray) -> np.ndarray:
+        if self.widths is None:
+            return self.hw0 + (self.hw1 - self.hw0) * arc / max(self.length_m, 1e-9)
+        return np.interp(arc, self._cum, self._hw)
+
+    def along(self, x, y) -> np.ndarray:
+        """Arc-length fraction (0 at the source, 1 at the end) of the nearest point on the line (exact
+        within the band around the line, the nearest segment's start farther out)."""
+        x = np.asarray(x, np.float64)
+        y = np.asarray(y, np.float64)
+        xf, yf = x.ravel(), y.ravel()
+        coarse, s0 = self._lookup(xf, yf)
+        arc = self._cum[s0]
+        near = np.nonzero(coarse < self._hw.max() + self.BAND_M + 1.5 * self.CELL_M)[0]
+        if near.size:
+            arc[near] = self._exact(xf[near], yf[near], s0[near])[1]
+        return (arc / max(self.length_m, 1e-9)).reshape(x.shape)
+
+    def sd(self, x, y):
+        x = np.asarray(x, np.float64)
+        y = np.asarray(y, np.float64)
+        xf, yf = x.ravel(), y.ravel()
+        coarse, s0 = self._lookup(xf, yf)
+        hw = self._hw[s0]
+        out = hw - coarse
+        # exact only around the outline (|distance - half width| within the band, with the raster's
+        # error and the width's change along a segment): deep inside a wide film it changes nothing
+        tol = self.BAND_M + 1.5 * self.CELL_M + self._dhw
+        near = np.nonzero(np.abs(coarse - hw) < tol)[0]
+        if near.size:
+            d, arc = self._exact(xf[near], yf[near], s0[near])
+            out[near] = self._hw_at(arc) - d
+        return out.reshape(x.shape)
+
+    def polygon(self) -> Polygon:
+        from shapely.geometry import Point
+        from shapely.ops import unary_union
+
+        if np.ptp(self._hw) < 1e-9:
+            return LineString(self.points).buffer(self.hw0, quad_segs=4)
+        disks = [Point(*q).buffer(float(r), quad_segs=8) for q, r in zip(self.points, self._hw, strict=True)]
+        u = unary_union([a.union(b).convex_hull for a, b in zip(disks[:-1], disks[1:], strict=False)])
         return u if u.geom_type == "Polygon" else max(u.geoms, key=lambda g: g.area)

@@ -117,22 +117,47 @@ def _apparent(t_c: np.ndarray, eps: np.ndarray, t_sky_c: float) -> np.ndarray:
     return (rad ** 0.25 - 273.15).astype(np.float32)
 
 
+PLUME_GRADE = (0.9, 0.3)  # v2: share of the boil's water in its plume at the boil and at the plume's end
+TRICKLE_GRADE = (1.0, 0.7)  # v2: the same along a routed leakage trickle, from its source to its end
+BACKFLOW_FLOOR = 0.7  # v2: share of the well's water at the far end of a backflow film
+
+
 def _grade(world, o, x: np.ndarray, y: np.ndarray):
     """v2 hazard physics: 1 (v1, and flowing water without structure) or the share of the source's
-    water reaching each point: a seep grades from its source downslope (0.45 at its far end, mottled),
-    a boil is full water inside core_r and its ring of wet, disturbed soil drops to 0.35 outward."""
+    water reaching each point: a seep grades from its source (0.45 at its far end, mottled); a
+    backflow from its well over its reach along the ditch (BACKFLOW_FLOOR at its far end: fresh water
+    welling out in volume, mottled); a boil is full water inside core_r and its ring of wet, disturbed
+    soil drops to 0.35 outward; its plume carries 0.9 of the boil's water at the boil, falling linearly
+    to 0.3 at its end (the water warms or cools toward the ground as it runs); a routed trickle falls
+    from 1 to 0.7."""
     if getattr(world, "tex2", None) is None:
         return 1.0
     if o.source_xy is not None:
         dist = np.hypot(x - o.source_xy[0], y - o.source_xy[1])
-        L = max(o.shape.size_m, 0.5)
+        L, floor = max(o.shape.size_m, 0.5), 0.45
+        if o.cls == "backflow" and hasattr(o.shape, "points"):  # its reach along the ditch from the well
+            c = o.shape.points
+            L = max(float(np.hypot(c[:, 0] - o.source_xy[0], c[:, 1] - o.source_xy[1]).max()), 0.5)
+            floor = BACKFLOW_FLOOR
         mottle = 0.88 + 0.12 * world.tex2(1, x, y, 0.06)
-        return np.clip((0.45 + 0.55 * np.exp(-dist / (0.45 * L))) * mottle, 0.2, 1.0).astype(np.float32)
+        return np.clip((floor + (1 - floor) * np.exp(-dist / (0.45 * L))) * mottle, 0.2, 1.0).astype(np.float32)
     if o.core_r > 0:
-        dist = np.hypot(x - o.shape.cx, y - o.shape.cy)
-        outer = max(o.shape.r - o.core_r, 1e-3)
+        disk = o.shape.a if o.plume is not None else o.shape
+        dist = np.hypot(x - disk.cx, y - disk.cy)
+        outer = max(disk.r - o.core_r, 1e-3)
         ring = 0.35 + 0.45 * np.clip(1.0 - (dist - o.core_r) / outer, 0, 1)
-        return np.where(dist <= o.core_r, 1.0, ring).astype(np.float32)
+        g = np.where(dist <= o.core_r, 1.0, ring)
+        if o.plume is not None:
+            out = np.nonzero(dist > o.core_r)[0]
+            if out.size:
+                hi, lo = PLUME_GRADE
+                pv = hi + (lo - hi) * o.plume.along(x[out], y[out])
+                # in the ring the wetter of ring and plume; beyond the ring the plume alone
+                g[out] = np.where(dist[out] > disk.r, pv, np.maximum(g[out], pv))
+        return g.astype(np.float32)
+    if o.cls == "leakage" and hasattr(o.shape, "along"):  # a routed trickle warms or cools as it runs
+        hi, lo = TRICKLE_GRADE
+        return (hi + (lo - hi) * o.shape.along(x, y)).astype(np.float32)
     return 1.0
 
 
