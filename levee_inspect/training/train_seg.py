@@ -79,6 +79,9 @@ class TrainingConfig(BaseModel):
     # masks at a reduced scale: null = nearest neighbour; c = area-averaged, target where covered >= c
     # (thin trickles survive input_scale 0.25; seg_data.resize_mask)
     mask_coverage: float | None = Field(None, gt=0, le=1)
+    # + object_lambda x (1 - mean soft recall per target object): small and thin objects count as much
+    # as large ones (losses.object_recall_loss); 0 = DNA-Net's soft IoU alone
+    object_lambda: float = Field(0.0, ge=0)
     checkpoint_minutes: float = Field(5.0, gt=0)  # last.pt inside an epoch at least this often
     channels_last: bool = True
     prefetch: int = Field(2, ge=0)  # batches built ahead by a background thread (0: inline)
@@ -192,7 +195,7 @@ def train(
 
     from levee_inspect.models.dnanet import NORMALISATION, DNANet, normalise
     from levee_inspect.models.weights_io import load_checkpoint, save_checkpoint
-    from levee_inspect.training.losses import deep_supervision_loss
+    from levee_inspect.training.losses import deep_supervision_loss, object_weights
     from levee_inspect.training.seg_data import AugmentConfig, Augmenter, BatchLoader, SegDataset
 
     tc = cfg.training
@@ -315,7 +318,8 @@ def train(
             v = torch.from_numpy(valid)[:, None].float()
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.bf16):
                 outs = model(x)
-            loss = deep_supervision_loss(outs, y, valid=v)
+            ow = torch.from_numpy(object_weights(masks))[:, None] if tc.object_lambda > 0 else None
+            loss = deep_supervision_loss(outs, y, valid=v, object_weights=ow, object_lambda=tc.object_lambda)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

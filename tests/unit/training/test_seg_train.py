@@ -419,3 +419,38 @@ def test_area_masks_keep_a_thin_trickle_that_nearest_neighbour_erases():
     assert a.sum() == 50 * 50 and (~v2.astype(bool)).sum() == 100
     with pytest.raises(ConfigError, match="mask_coverage"):
         AugmentConfig(mask_coverage=1.5)
+
+
+def test_object_recall_loss_counts_a_missed_trickle_as_much_as_a_missed_seep():
+    """With a 40x40 seep found and a 20 px trickle missed, DNA-Net's soft IoU barely moves (20 of 1620
+    target pixels) while the object-balanced term is 0.5 (one of two objects missed)."""
+    import torch
+
+    from levee_inspect.training.losses import (
+        deep_supervision_loss,
+        object_recall_loss,
+        object_weights,
+        soft_iou_loss,
+    )
+
+    m = np.zeros((1, 64, 64), np.uint8)
+    m[0, 5:45, 5:45] = 1
+    m[0, 60, 10:30] = 1
+    w = object_weights(m)
+    assert np.isclose(w.sum(), 2.0) and np.isclose(w[0, 10, 10], 1 / 1600) and np.isclose(w[0, 60, 15], 1 / 20)
+    logit = torch.full((1, 1, 64, 64), -12.0)
+    logit[0, 0, 5:45, 5:45] = 12.0
+    y = torch.from_numpy(m)[:, None].float()
+    wt = torch.from_numpy(w)[:, None]
+    assert float(soft_iou_loss(logit, y)) < 0.02
+    assert abs(float(object_recall_loss(logit, wt)) - 0.5) < 1e-3
+    both = deep_supervision_loss([logit, logit], y, object_weights=wt, object_lambda=1.0)
+    assert abs(float(both) - float(soft_iou_loss(logit, y)) - 0.5) < 1e-3
+    # an ignored object leaves the term; a batch without objects gives 0 and still back-propagates
+    v = torch.ones_like(y)
+    v[0, 0, 60] = 0
+    assert float(object_recall_loss(logit, wt, v)) < 1e-3
+    z = torch.zeros((1, 1, 8, 8), requires_grad=True)
+    out = object_recall_loss(z, torch.zeros((1, 1, 8, 8)))
+    out.backward()
+    assert float(out.detach()) == 0.0 and z.grad is not None
