@@ -10,7 +10,7 @@ LI     := $(VENV)/bin/levee-inspect
 STAMP  := $(VENV)/.installed
 PYTEST_ARGS ?= -m "not slow"
 
-.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-superpoint
+.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-superpoint
 
 install: $(STAMP)
 
@@ -88,6 +88,21 @@ train-dnanet-fine: install
 	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
 	    -c configs/train/dnanet_sim_v2_fine.yaml --out runs/dnanet_sim_v2_fine --no-progress
 	cp runs/dnanet_sim_v2_fine/best.pt levee_inspect/models/weights/dnanet_sim_v2_fine.pt
+
+# the third leg (docs/dnanet.md): the v2 weights fine-tuned at their own scale with area-resampled masks
+# (training.mask_coverage 0.25) on the same frames, chosen on seed 1 -> dnanet_sim_v2_thin.pt
+# (run `make train-dnanet` first).
+train-dnanet-thin: install
+	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_thin.yaml --out runs/dnanet_sim_v2_thin --no-progress
+	cp runs/dnanet_sim_v2_thin/best.pt levee_inspect/models/weights/dnanet_sim_v2_thin.pt
+
+# the fourth leg: from dnanet_sim_v2_thin.pt with the object-balanced loss (training.object_lambda 1.0)
+# -> dnanet_sim_v2_objects.pt, the weights of configs/dnanet_v2.yaml (run `make train-dnanet-thin` first).
+train-dnanet-objects: install
+	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_objects.yaml --out runs/dnanet_sim_v2_objects --no-progress
+	cp runs/dnanet_sim_v2_objects/best.pt levee_inspect/models/weights/dnanet_sim_v2_objects.pt
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint

@@ -13,11 +13,16 @@
 #   dev_v2_t2, w1, w2: recall 0.83 / 0.80 / 0.75 -> 0.83 / 1.00 / 0.88, precision 1.00 / 1.00 / 0.75 ->
 #   1.00 / 0.86 / 0.78). With the v1 weights' fragment masks the same change floods the map (precision
 #   0.11-0.82), so it belongs to these weights.
+# - a region narrower than 0.5 m (twice its largest inscribed radius) is never judged dry: a 3-10 cm
+#   leakage trickle is a fraction of a LiDAR cell wide however long it runs, so the LiDAR sees the ground
+#   beside it (the object-balanced weights segment trickles, and the dry rule dropped every one of them
+#   on the development flights).
 segment:
-  weights: dnanet_sim_v2.pt
+  weights: dnanet_sim_v2_objects.pt
 rank:
   core_pct: 10
   dry_ratio: 0.85
   warm_reference: median
+  dry_min_width_m: 0.5
 locate:
   max_dry_share: 0.5

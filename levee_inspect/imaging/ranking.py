@@ -106,6 +106,11 @@ def measure_region(
     mean_t = float(np.nanmean(t_in)) if t_in.size else float("nan")
     ring_t = float(np.median(t_ring)) if t_ring.size else float("nan")
     ys, xs = np.nonzero(rm)
+    # the region's width: its thickest point, 2 x the largest distance to the outside - 1 px (a pixel's
+    # distance is to the nearest outside pixel centre); a 5 m long, 8 cm wide trickle is 8 cm wide however
+    # long it is, and its area says nothing about whether a LiDAR cell can resolve it
+    dmax = float(cv2.distanceTransform(np.pad(rm, 1).astype(np.uint8), cv2.DIST_L2, 5).max()) if xs.size else 0.0
+    width_px = max(2.0 * dmax - 1.0, 0.0)
     t_fin = t_in[np.isfinite(t_in)]
     t_low, t_high = (np.percentile(t_fin, [core_pct, 100.0 - core_pct]) if t_fin.size else (float("nan"),) * 2)
     return {
@@ -123,6 +128,7 @@ def measure_region(
         "area_px": int(rm.sum()),
         "area_m2": float(rm.sum()) * gsd_m * gsd_m,
         "lidar_area_m2": float(dm.sum()) * gsd_m * gsd_m,  # the ground the LiDAR sample covers
+        "width_m": width_px * gsd_m,
         "centroid_px": [float((xs + x0).mean()), float((ys + y0).mean())] if xs.size else [float("nan")] * 2,
         "bbox_px": [raw_region.x, raw_region.y, raw_region.w, raw_region.h],
         "dilated": bool(region.dilated),
@@ -175,18 +181,22 @@ def core_temperature(ev: dict, polarity: str, t_ref_c: float = float("nan")) -> 
     raise ValueError(f"unknown polarity {polarity!r} (allowed: cold, warm, both)")
 
 
-def lidar_dry(ev: dict, dry_ratio: float, min_area_m2: float) -> bool:
+def lidar_dry(ev: dict, dry_ratio: float, min_area_m2: float, min_width_m: float = 0.0) -> bool:
     """True when the LiDAR saw the region dry: a LiDAR flight (ev["lidar"] not False), a LiDAR
-    sample over at least min_area_m2 of ground (lidar_area_m2, else area_m2), and a mean
-    intensity (voids as zero) at least dry_ratio of the ring's. Wet ground and water are darker
-    than the ground around them; a region too small for the LiDAR's cells, or with no ring to
-    compare with, is never judged dry."""
+    sample over at least min_area_m2 of ground (lidar_area_m2, else area_m2), a region at least
+    min_width_m wide (width_m, when measured), and a mean intensity (voids as zero) at least
+    dry_ratio of the ring's. Wet ground and water are darker than the ground around them; a region
+    too small or too narrow for the LiDAR's cells (a 3-10 cm trickle is one cell's fraction wide
+    however long it runs), or with no ring to compare with, is never judged dry."""
     if ev.get("lidar") is False:
         return False
     ratio = ev.get("intensity_ratio", float("nan"))
     if ratio is None or not math.isfinite(ratio):
         return False
     area = ev.get("lidar_area_m2", ev.get("area_m2", 0.0))
+    width = ev.get("width_m")
+    if width is not None and math.isfinite(width) and width < min_width_m:
+        return False
     return bool(area >= min_area_m2 and ratio >= dry_ratio)
 
 

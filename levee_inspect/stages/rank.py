@@ -54,6 +54,10 @@ class RankConfig(StageConfig):
         "p90", description="polarity warm (winter): the flight's frozen-ground reference for the thermal evidence, "
                            "the median over frames of each frame's 90th percentile (what frozen ground gets up "
                            "to) or of its median (the frozen ground itself)")
+    dry_min_width_m: float = Field(
+        0.0, ge=0, description="the dry judgement needs a region at least this wide (twice its largest inscribed "
+                               "radius): a trickle narrower than the LiDAR's cells is never judged dry, however "
+                               "long (0: off; configs/dnanet_v2.yaml: 0.5)")
     relative_ref_fraction: float = Field(
         0.25, gt=0, le=2, description="non-radiometric frames (relative values): the contrast that counts as fully "
                                       "cold is this fraction of the flight's median 10-90 % spread, not delta_t_ref_c")
@@ -124,7 +128,7 @@ class Rank(FlightStage):
                 why = "area"
             elif ev["lidar"] and ev["lidar_coverage"] < c.min_coverage:
                 why = "no LiDAR coverage"
-            elif c.dry_ratio is not None and lidar_dry(ev, c.dry_ratio, c.dry_min_area_m2):
+            elif c.dry_ratio is not None and lidar_dry(ev, c.dry_ratio, c.dry_min_area_m2, c.dry_min_width_m):
                 why = "dry at LiDAR"
             elif c.avg_cut is not None and not (math.isfinite(ev["avg_intensity"]) and ev["avg_intensity"] < c.avg_cut):
                 why = "avg_cut"

@@ -110,3 +110,29 @@ def test_winter_reference_median_is_the_frozen_ground_when_warm_water_fills_the_
     assert math.isnan(flight_reference([], "warm", "median"))
     with pytest.raises(ValueError, match="warm reference"):
         flight_reference(metas, "warm", "p75")
+
+
+def test_a_trickle_narrower_than_a_lidar_cell_is_never_judged_dry_however_long():
+    """A 3 px (9 cm) wide, 300 px (9 m) long trickle covers 0.24 m2 of region and more of dilated sample,
+    yet the LiDAR sees the ground beside it (ratio 1.0): with dry_min_width_m 0.5 it is not dry; a 24 px
+    (0.72 m) well cover just as bright as its ring is."""
+    H, W = 120, 400
+    temp = np.full((H, W), 25.0, dtype=np.float32)
+    inten = np.full((H, W), 120.0, dtype=np.float32)
+    void = np.zeros((H, W), dtype=bool)
+    trickle = np.zeros((H, W), dtype=np.int32)
+    trickle[60:63, 50:350] = 1
+    temp[trickle > 0] = 18.0
+    well = np.zeros((H, W), dtype=np.int32)
+    yy, xx = np.mgrid[0:H, 0:W]
+    well[(yy - 60) ** 2 + (xx - 200) ** 2 <= 12 ** 2] = 1
+    gsd = 0.03
+    rt = regions_from_labels(trickle)[0]
+    rw = regions_from_labels(well)[0]
+    ev_t = measure_region(rt, rt, inten, void, temp, gsd_m=gsd)
+    ev_w = measure_region(rw, rw, inten, void, temp, gsd_m=gsd)
+    assert 0.07 <= ev_t["width_m"] <= 0.11 and 0.66 <= ev_w["width_m"] <= 0.75
+    assert ev_t["lidar_area_m2"] >= 0.25 and math.isclose(ev_t["intensity_ratio"], 1.0)
+    assert lidar_dry(ev_t, 0.85, 0.25)  # by area alone the trickle was judged dry
+    assert not lidar_dry(ev_t, 0.85, 0.25, min_width_m=0.5)
+    assert lidar_dry(ev_w, 0.85, 0.25, min_width_m=0.5)
