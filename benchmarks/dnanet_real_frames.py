@@ -513,7 +513,7 @@ def markdown_tables(out: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--weights", type=Path, default=None,
-                    help="DNA-Net checkpoint (default: the shipped levee_inspect/models/weights/dnanet_sim.pt)")
+                    help="DNA-Net checkpoint (default: the segment stage's, levee_inspect/models/weights/dnanet_sim_v2_objects.pt)")
     ap.add_argument("--json", type=Path, default=None, help="also write the JSON line here")
     ap.add_argument("--figdir", type=Path, default=REPO / "docs" / "img", help="where the two PNGs go")
     ap.add_argument("--no-figures", action="store_true")

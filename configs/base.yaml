@@ -18,7 +18,7 @@ enhance:
   low_pct: 0.5
   high_pct: 99.5
 segment:
-  weights: dnanet_sim.pt
+  weights: dnanet_sim_v2_objects.pt   # simulator v2, object-balanced loss (docs/dnanet.md); v1: -c configs/dnanet_v1.yaml
   threshold: 0.5
 align:
   time_offset: pos        # eq. 4 with the POS velocity vector
@@ -29,9 +29,14 @@ dilate:
   dilate_px: 5
 rank:
   rule: evidence
+  core_pct: 10            # the v2 masks cover a seep to its wet margin: the core's temperature, not the mean
+  dry_ratio: 0.85         # a region the LiDAR resolves that is not 15 % darker than its ring is dry
+  dry_min_width_m: 0.5    # ... unless narrower than this (a trickle is a fraction of a LiDAR cell wide)
+  warm_reference: median  # winter: the frozen ground, not each frame's 90th percentile
   polarity: auto
   urgency_avg: 10.0       # the paper's Avg < 10 on the 8-bit intensity image
 locate:
+  max_dry_share: 0.5
   through: rgb
   merge_m: 0.5
 ortho:

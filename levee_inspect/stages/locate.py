@@ -27,9 +27,9 @@ class LocateConfig(StageConfig):
     merge_m: float = Field(0.5, ge=0, description="outlines closer than this are the same spot")
     outline_tolerance_px: float = Field(1.0, ge=0, description="polygon simplification")
     max_dry_share: float | None = Field(
-        None, gt=0, le=1, description="drop an area when views of the same spot that rank dropped as dry at the LiDAR "
-                                      "cover at least this share of its views' ground area (v2: 0.5, "
-                                      "configs/dnanet_v2.yaml); null (the default): off")
+        0.5, gt=0, le=1, description="drop an area when views of the same spot that rank dropped as dry at the LiDAR "
+                                      "cover at least this share of its views' ground area (the v2 masks' setting; null: off, "
+                                      "as configs/dnanet_v1.yaml sets it for the v1 weights)")
 
 
 class Locate(FlightStage):

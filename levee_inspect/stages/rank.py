@@ -3,8 +3,8 @@ as zero (paper 3.4), the void fraction, area in m2, the temperature contrast to 
 around the region and its mean temperature; sorted by the configured rule (paper:
 ascending Avg), with optional cuts. A region the LiDAR saw dry can be dropped (dry_ratio,
 dry_min_area_m2); with core_pct the thermal evidence reads each region's core temperature, not its
-mean. Both are set per segment weights (the v2 weights' whole-seep masks: configs/dnanet_v2.yaml;
-imaging/ranking.py, docs/dnanet.md)."""
+mean. Both are set per segment weights (the defaults suit the v2 weights' whole-seep masks;
+configs/dnanet_v1.yaml restores the v1 weights' settings; imaging/ranking.py, docs/dnanet.md)."""
 
 from __future__ import annotations
 
@@ -37,27 +37,27 @@ class RankConfig(StageConfig):
     delta_t_ref_c: float = Field(3.0, gt=0, description="contrast to the flight cool ground that counts as fully cold")
     min_coverage: float = Field(0.3, ge=0, le=1, description="regions with less LiDAR coverage are kept unranked-low")
     core_pct: float | None = Field(
-        None, ge=0, le=50, description="null: the thermal evidence reads the region's mean temperature (masks that are "
+        10.0, ge=0, le=50, description="null: the thermal evidence reads the region's mean temperature (masks that are "
                                        "cold cores already, the v1 weights); a number: its core temperature, this "
                                        "percentile of its temperatures (cold; warm: 100 minus it), for masks that "
-                                       "cover a seep out to its wet margin (the v2 weights, configs/dnanet_v2.yaml)")
+                                       "cover a seep out to its wet margin (the v2 weights, the default; the v1 weights: null, "
+                                       "configs/dnanet_v1.yaml)")
     dry_ratio: float | None = Field(
-        None, gt=0, description="drop a region whose mean LiDAR intensity is at least this fraction of its ring's "
-                                "when the LiDAR resolves it (dry); for masks whose ring lies outside the object (v2: "
-                                "0.85, configs/dnanet_v2.yaml); null (the default): off. With the v1 weights 1.0 "
-                                "raised precision but dropped hazards (a trickle without RGB, one held-out seep): "
-                                "docs/dnanet.md")
+        0.85, gt=0, description="drop a region whose mean LiDAR intensity is at least this fraction of its ring's "
+                                "when the LiDAR resolves it (dry); for masks whose ring lies outside the object (the v2 "
+                                "weights, the default); null: off (configs/dnanet_v1.yaml: with the v1 weights 1.0 "
+                                "raised precision but dropped hazards, docs/dnanet.md)")
     dry_min_area_m2: float = Field(
         0.25, ge=0, description="the dry judgement needs a LiDAR sample over at least this much ground (1.6 cells "
                                 "of a 0.39 m LiDAR grid); smaller regions keep the benefit of the doubt")
     warm_reference: Literal["p90", "median"] = Field(
-        "p90", description="polarity warm (winter): the flight's frozen-ground reference for the thermal evidence, "
-                           "the median over frames of each frame's 90th percentile (what frozen ground gets up "
-                           "to) or of its median (the frozen ground itself)")
+        "median", description="polarity warm (winter): the flight's frozen-ground reference for the thermal evidence, "
+                           "the median over frames of each frame's median (the frozen ground itself) or of its "
+                           "90th percentile (p90: what frozen ground gets up to; configs/dnanet_v1.yaml)")
     dry_min_width_m: float = Field(
-        0.0, ge=0, description="the dry judgement needs a region at least this wide (twice its largest inscribed "
+        0.5, ge=0, description="the dry judgement needs a region at least this wide (twice its largest inscribed "
                                "radius): a trickle narrower than the LiDAR's cells is never judged dry, however "
-                               "long (0: off; configs/dnanet_v2.yaml: 0.5)")
+                               "long (0: off)")
     relative_ref_fraction: float = Field(
         0.25, gt=0, le=2, description="non-radiometric frames (relative values): the contrast that counts as fully "
                                       "cold is this fraction of the flight's median 10-90 % spread, not delta_t_ref_c")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim.pt"
+WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_objects.pt"
 
 
 def li(*args):
@@ -124,8 +124,10 @@ def test_thermal_only_payload_goes_through_the_thermal_pose(tiny_flight, tmp_pat
         shutil.rmtree(flight / "lidar")
         extra = ["--dem", write_truth_dem(flight, tmp_path / "dem.tif")]
     out = tmp_path / "o"
-    r = li("run", flight, "-c", REPO / "configs" / "base.yaml", *extra, "--out", out, "--cache-dir", tmp_path / "c",
-           "--no-progress")
+    # the tiny flight is a simulator-v1 render: it runs with the v1 weights it was made for (configs/dnanet_v1.yaml;
+    # with the default v2 weights the thermal-only case finds 1 of its 2 hazards in view: docs/dnanet.md)
+    r = li("run", flight, "-c", REPO / "configs" / "base.yaml", "-c", REPO / "configs" / "dnanet_v1.yaml", *extra,
+           "--out", out, "--cache-dir", tmp_path / "c", "--no-progress")
     assert r.returncode == 0, r.stderr[-2000:]
     rec = json.loads((out / "run.json").read_text())
     n_thermal = len(list((flight / "thermal").iterdir()))

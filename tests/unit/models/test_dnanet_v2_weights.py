@@ -10,7 +10,7 @@ import pytest
 from levee_inspect.models.infer import default_weights_path
 
 V2 = default_weights_path().with_name("dnanet_sim_v2.pt")
-V1 = default_weights_path()
+V1 = default_weights_path().with_name("dnanet_sim.pt")
 
 
 @pytest.fixture(scope="module")
