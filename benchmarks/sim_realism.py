@@ -149,7 +149,11 @@ def main() -> int:
     if a.make_flights:
         flights.update(make_flights(Path(a.make_flights)))
     if a.sample:
-        flights["sample_data (v1)"] = Path(a.sample) / "thermal"
+        import csv
+
+        labels = Path(a.sample) / "truth" / "labels.csv"  # written by simulator v2 (with its sim_version); v1 has none
+        ver = next(csv.DictReader(labels.open())).get("sim_version", "2") if labels.is_file() else "1"
+        flights[f"sample_data (v{ver})"] = Path(a.sample) / "thermal"
     for label, d in flights.items():
         sims[label] = _tif_temps(d)
     res = {k: summarise(v) for k, v in real.items()} | {k: summarise(v) for k, v in sims.items()}

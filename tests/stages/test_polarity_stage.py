@@ -93,7 +93,10 @@ def test_sample_flight_without_lidar_decides_from_the_thermal_frames_and_says_so
     # summer, the strip over the land side: no water body in view, no frozen ground; the compact anomalies
     assert d["polarity"] == "cold" and d["basis"] == "compact_anomalies", d["reason"]
     tw = d["evidence"]["thermal_water"]
-    assert d["evidence"]["water_source"] == "thermal_texture" and tw["frames_with_body"] == 0
+    # the v2 render's smooth patches (asphalt, a well cover) pass the texture test in some frames, but no tail of
+    # theirs is strong enough to decide (>= 1 % of the body beyond k sigma): the decision does not rest on them
+    assert d["evidence"]["water_source"] == "thermal_texture"
+    assert tw["frames_with_body"] == 0 or max(tw["f_cold"], tw["f_warm"]) < tw["thresholds"]["min_tail_share"], tw
     assert tw["radiometric"] and tw["ground_median"] > 20.0
     assert "no LiDAR" in rec["stages"]["polarity"]["summary"]
 
