@@ -55,8 +55,8 @@ class RankConfig(StageConfig):
                            "the median over frames of each frame's median (the frozen ground itself) or of its "
                            "90th percentile (p90: what frozen ground gets up to; configs/dnanet_v1.yaml)")
     dry_min_width_m: float = Field(
-        0.5, ge=0, description="the dry judgement needs a region at least this wide (twice its largest inscribed "
-                               "radius): a trickle narrower than the LiDAR's cells is never judged dry, however "
+        0.5, ge=0, description="the dry judgement needs a region at least this wide (width_m: its thickest point, "
+                               "imaging.ranking.measure_region): a trickle narrower than the LiDAR's cells is never judged dry, however "
                                "long (0: off)")
     relative_ref_fraction: float = Field(
         0.25, gt=0, le=2, description="non-radiometric frames (relative values): the contrast that counts as fully "

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from levee_inspect.synth.shapes import Channel
 from levee_inspect.synth.terrain import (
     M_ASPHALT,
     M_CROP,
@@ -135,7 +136,7 @@ def _grade(world, o, x: np.ndarray, y: np.ndarray):
     if o.source_xy is not None:
         dist = np.hypot(x - o.source_xy[0], y - o.source_xy[1])
         L, floor = max(o.shape.size_m, 0.5), 0.45
-        if o.cls == "backflow" and hasattr(o.shape, "points"):  # its reach along the ditch from the well
+        if o.cls == "backflow" and isinstance(o.shape, Channel):  # its reach along the ditch from the well
             c = o.shape.points
             L = max(float(np.hypot(c[:, 0] - o.source_xy[0], c[:, 1] - o.source_xy[1]).max()), 0.5)
             floor = BACKFLOW_FLOOR
@@ -155,7 +156,7 @@ def _grade(world, o, x: np.ndarray, y: np.ndarray):
                 # in the ring the wetter of ring and plume; beyond the ring the plume alone
                 g[out] = np.where(dist[out] > disk.r, pv, np.maximum(g[out], pv))
         return g.astype(np.float32)
-    if o.cls == "leakage" and hasattr(o.shape, "along"):  # a routed trickle warms or cools as it runs
+    if o.cls == "leakage" and isinstance(o.shape, Channel):  # a routed trickle warms or cools as it runs
         hi, lo = TRICKLE_GRADE
         return (hi + (lo - hi) * o.shape.along(x, y)).astype(np.float32)
     return 1.0
