@@ -157,7 +157,7 @@ def run_method(method: str, t, rw, mask, case: str, prior=None):
         if case == "prior":  # rig prior a few px off: the small search around it, and the gate
             res = dr.register_dense(t, rw, prior_H=prior, rgb_mask=mask)
             return res.H, {"model": res.model, "corr": res.corr, "accepted": res.accepted, "gain": res.gain,
-                           "correction_px": res.correction_px, "H_candidate": np.asarray(res.H_candidate).tolist()}
+                           "peak_ratio": res.peak_ratio, "correction_px": res.correction_px, "H_candidate": np.asarray(res.H_candidate).tolist()}
         if case == "ceiling":  # from identity, the small search around it; the solution whatever the gate says
             res = dr.register_dense(t, rw, prior_H=np.eye(3), rgb_mask=mask)
             return res.H_candidate, {"model": res.model, "corr": res.corr, "accepted": res.accepted}
@@ -314,11 +314,14 @@ def gate(args) -> None:
             res = dr.register_dense(t, rr, prior_H=prior, rgb_mask=mm)
             cand_err = dr.corner_error(res.H_candidate, Ht, w, h)
             rec = {"pair": ir, "case": case, "corr": res.corr, "corr_prior": res.corr_prior, "gain": res.gain,
+                   "peak_ratio": res.peak_ratio,
                    "accepted": res.accepted, "prior_err_px": dr.corner_error(prior, Ht, w, h),
                    "candidate_err_px": cand_err, "final_err_px": dr.corner_error(res.H, Ht, w, h),
                    "tol_px": tolerance_px(w), "model": res.model, "cpu_s": res.seconds}
             recs.append(rec)
+            pr = math.nan if res.peak_ratio is None else res.peak_ratio
             print(f"{Path(ir).name:22s} {case:10s} corr {res.corr:.3f} prior {res.corr_prior:.3f} gain {res.gain:+.3f} "
+                  f"peak ratio {pr:.3f} "
                   f"acc {res.accepted!s:5s} prior err {rec['prior_err_px']:.2f} cand {cand_err:.2f} final "
                   f"{rec['final_err_px']:.2f} (tol {rec['tol_px']:.2f})", flush=True)
     Path(args.out).write_text(json.dumps(recs, indent=1))
@@ -326,8 +329,10 @@ def gate(args) -> None:
         rs = [r for r in recs if r["case"] == case]
         c = np.array([r["corr"] for r in rs])
         g = np.array([r["gain"] for r in rs])
+        pr = np.array([math.nan if r["peak_ratio"] is None else r["peak_ratio"] for r in rs])
         print(f"{case:10s} corr min {c.min():.3f} median {np.median(c):.3f} max {c.max():.3f}; gain min {g.min():+.3f} "
-              f"median {np.median(g):+.3f} max {g.max():+.3f}; accepted {sum(r['accepted'] for r in rs)}/{len(rs)}; "
+              f"median {np.median(g):+.3f} max {g.max():+.3f}; peak ratio min {np.nanmin(pr):.3f} median "
+              f"{np.nanmedian(pr):.3f} max {np.nanmax(pr):.3f}; accepted {sum(r['accepted'] for r in rs)}/{len(rs)}; "
               f"final within tol {sum(r['final_err_px'] < r['tol_px'] for r in rs)}/{len(rs)}")
 
 

@@ -170,7 +170,8 @@ def _dense(thermal, rgb, prior: Path | None, nominal_scale: float | None, as_jso
     if as_json:
         d = res.to_dict()
         out = {"H": d["H"], "method": method, "ok": bool(res.accepted), "confidence": res.confidence,
-               "model": res.model, "corr": res.corr, "gain": res.gain, "residual": res.residual,
+               "model": res.model, "corr": res.corr, "gain": res.gain, "peak_ratio": res.peak_ratio,
+               "residual": res.residual,
                "reasons": list(res.reasons)}
         if start:
             out["start"] = start

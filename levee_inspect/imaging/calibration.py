@@ -54,6 +54,11 @@ class ExtrinsicsConfig(StageConfig):
     dense_min_corr: float = Field(0.25, ge=-1, le=1, description="dense: channel correlation a correction needs "
                                                                  "(measured on train pairs)")
     dense_min_gain: float = Field(0.01, ge=0, le=1, description="dense: correlation gain over the prior it needs")
+    dense_min_corr_distinct: float = Field(0.15, ge=-1, le=1, description="dense: below dense_min_corr, the "
+                                           "correlation a correction with a distinct peak still needs")
+    dense_max_peak_ratio: float = Field(0.90, ge=0, le=2, description="dense: a distinct peak: the best shifted "
+                                        "alignment reaches at most this fraction of the correction's correlation "
+                                        "(both measured on train pairs)")
     xfeat_matcher: Literal["mnn", "lighterglue"] = Field("mnn", description="xfeat: mutual nearest neighbours, "
                                                          "or the wheel's LighterGlue (needs kornia; about 8x slower)")
     xfeat_max_keypoints: int = Field(2048, ge=64, le=8192, description="xfeat: keypoints per image")
@@ -177,7 +182,8 @@ def _dense_pair(gray: np.ndarray, bgr: np.ndarray, prior_dec: np.ndarray, cfg: E
     A refused correction is no measurement: the area-based fallbacks or the prior follow."""
     from levee_inspect.imaging.dense_registration import register_dense
 
-    res = register_dense(gray, bgr, prior_H=prior_dec, min_corr=cfg.dense_min_corr, min_gain=cfg.dense_min_gain)
+    res = register_dense(gray, bgr, prior_H=prior_dec, min_corr=cfg.dense_min_corr, min_gain=cfg.dense_min_gain,
+                         min_corr_distinct=cfg.dense_min_corr_distinct, max_peak_ratio=cfg.dense_max_peak_ratio)
     d = res.to_dict()
     return {"step": "dense", "ok": bool(res.accepted), "H": np.asarray(res.H) if res.accepted else None,
             "n_matches": 0, "n_inliers": 0, "method_used": "dense" if res.accepted else None,
@@ -205,8 +211,8 @@ def _calibrate_pair(row: dict, info: dict, lidar_dir: Path | None,
             prior_full = np.asarray(rig_h, dtype=np.float64)
         rep = _dense_pair(gray, bgr, S @ prior_full, cfg)
         dense_info = rep["dense"]
-        steps = [{k: rep["dense"][k] for k in ("accepted", "confidence", "model", "corr", "gain", "correction_px",
-                                                 "residual", "reasons")} | {"step": "dense", "ok": rep["ok"]}]
+        steps = [{k: rep["dense"][k] for k in ("accepted", "confidence", "model", "corr", "gain", "peak_ratio",
+                                                 "correction_px", "residual", "reasons")} | {"step": "dense", "ok": rep["ok"]}]
     elif cfg.method in ("xfeat", "xfeat_dense"):
         rig_h = (info.get("rig_extrinsics") or {}).get("H_thermal_to_rgb")
         if cfg.method == "xfeat_dense" and rig_h is not None:
@@ -234,7 +240,7 @@ def _calibrate_pair(row: dict, info: dict, lidar_dir: Path | None,
     if dense_info is not None:
         # each pair's residual, confidence and chosen model (run.json); a refused correction is "low"
         rec.update(confidence=dense_info["confidence"], model=dense_info["model"], residual=dense_info["residual"],
-                   corr=dense_info["corr"], gain=dense_info["gain"])
+                   corr=dense_info["corr"], gain=dense_info["gain"], peak_ratio=dense_info.get("peak_ratio"))
     if not rep["ok"]:
         return rec, None, None
     dev = 0.0

@@ -12,9 +12,13 @@ Two modes, one entry point:
 - **with a prior** (the rig's calibrated thermal->RGB homography): the RGB is resampled into the thermal frame
   through the prior (reduced first, against aliasing), warp and rectification borders are masked, a small range
   around it is searched (about +-1 deg, +-3 % scale, +-4 % shift: translation by masked FFT correlation, the
-  rest on a grid), then refined. The correction is **accepted only when the evidence supports it**: channel
-  correlation at the solution >= `min_corr` and its gain over the prior >= `min_gain` (both measured on train
-  pairs, see docs/registration.md); otherwise the prior is kept and the pair flagged low-confidence.
+  rest on a grid), then refined. The correction is **accepted only when the evidence supports it**: its gain
+  in channel correlation over the prior >= `min_gain`, and either the correlation at the solution >= `min_corr`
+  or, above the floor `min_corr_distinct`, the alignment is distinct from its shifted neighbours (its peak
+  ratio <= `max_peak_ratio`: scenes that correlate little across the two bands, such as night-time ones,
+  still show one clear peak), all
+  thresholds measured on train pairs (docs/registration.md); otherwise the prior is kept and the pair flagged
+  low-confidence.
 - **without a prior** (identity, or a nominal scale for images of different size): the wide generic search,
   coarse at ~160 px (rotation +-7 deg x scale 0.88-1.12, translation by masked FFT correlation), the top 3
   candidates refined at 240/320, the best at 480/640.
@@ -32,7 +36,8 @@ border_mask(gray, thresh=3, grow_px=2) -> (h, w) bool, False on black warp/recti
 register_dense(thermal, rgb, prior_H=None, ...) -> DenseResult
     H (3, 3) thermal px -> px of `rgb` as given; accepted; confidence ("high" | "low"); model; corr (channel
     correlation at the solution); corr_prior; gain; residual (robust per-pixel channel residual);
-    correction_px (mean corner shift from the prior, thermal px); reasons; seconds; .to_dict() for run.json
+    correction_px (mean corner shift from the prior, thermal px); peak_ratio (the best shifted alignment's
+    correlation over the solution's: 1 = not distinct) and peak_z; reasons; seconds; .to_dict() for run.json
 register_dense_pooled(pairs, prior_H=None, consensus_px=2.0, ...) -> PooledResult
     several (thermal, rgb) pairs of one rig: each registered, the accepted ones grouped by consensus (mean
     corner distance, thermal px), one least-squares fit of the agreeing corrections; the prior when none
@@ -61,6 +66,11 @@ _NPARAM = {"similarity": 4, "affine": 6, "homography": 8}
 # Fixed parameters. Gate thresholds measured on the `train` pairs only (docs/registration.md).
 MIN_CORR = 0.25
 MIN_GAIN = 0.01
+# A correction whose correlation is below MIN_CORR (but at least MIN_CORR_DISTINCT) is still accepted when its
+# alignment is distinct: the best shifted alignment (more than 3 px away at the 240 px level) reaches at most
+# MAX_PEAK_RATIO of its correlation.
+MIN_CORR_DISTINCT = 0.15
+MAX_PEAK_RATIO = 0.90
 
 
 # ------------------------------------------------------------------------------------------------
@@ -328,63 +338,125 @@ def _ncc(a: np.ndarray, b: np.ndarray, m: np.ndarray) -> float:
 # ------------------------------------------------------------------------------------------------
 # coarse search: grid of rotation x scale, translation by masked FFT correlation
 # ------------------------------------------------------------------------------------------------
+class _ShiftScorer:
+    """Masked FFT correlation of the thermal channels of one level with the RGB channels resampled through
+    H_base onto a padded canvas: for a (rotation, scale) about the image centre, a map of scores over every
+    integer shift of +-pad level px.
+
+    The RGB is resampled once, onto a canvas wide enough for every rotation up to `rmax_deg`, scale up to
+    `smax` and shift; each (rotation, scale) warps that channel stack (an affine warp of the channels, whose
+    orientation axis is shifted by the rotation). A score is the correlation normalised by the overlap and by
+    the RGB channel energy inside it; shifts whose overlap is below `min_overlap` of the thermal mask are -inf."""
+
+    def __init__(self, pair: _Pair, H_base: np.ndarray, long_side: int, shift_frac: float, rmax_deg: float,
+                 smax: float, min_overlap: float = 0.5):
+        from scipy import fft as sfft
+
+        self.sfft = sfft
+        self.pair = pair
+        self.lv = lv = pair.level(long_side)
+        wl, hl = lv["wl"], lv["hl"]
+        self.pad = pad = int(math.ceil(shift_frac * max(wl, hl))) + 2
+        rmax = math.radians(rmax_deg)
+        half = 0.5 * math.hypot(wl, hl)
+        self.pad0 = pad + int(math.ceil(half * (smax * (1 + rmax) - 1) + 0.5 * max(wl, hl) * (smax - 1))) + 4
+        mT = lv["mask"].astype(np.float32)
+        self.cnt = cnt = float(mT.sum())
+        self.ok = cnt >= 50
+        if not self.ok:
+            return
+        mu = (lv["ch"] * mT[:, :, None]).sum((0, 1)) / cnt
+        Tz = (lv["ch"] - mu) * mT[:, :, None]
+        self.Hc, self.Wc = hl + 2 * pad, wl + 2 * pad
+        self.shape = (sfft.next_fast_len(self.Hc, real=True), sfft.next_fast_len(self.Wc, real=True))
+        self.FT = np.conj(sfft.rfft2(np.moveaxis(Tz, 2, 0), s=self.shape, workers=1))
+        self.FM = np.conj(sfft.rfft2(mT, s=self.shape, workers=1))
+        self.Tn2 = float((Tz * Tz).sum())
+        g0, m0 = pair.resample(H_base, lv, self.pad0)
+        self.C0, M0 = _channels_and_mask(g0, m0, pair.kw, lv["erode"])
+        self.M0 = M0.astype(np.float32)
+        self.min_overlap = min_overlap
+
+    def affine(self, G: np.ndarray) -> np.ndarray:
+        """2x3 map from canvas px to the resampled-RGB canvas px for the normalised similarity G."""
+        Tp = lambda p: np.array([[1, 0, p], [0, 1, p], [0, 0, 1.0]])  # noqa: E731
+        NL = self.lv["NL"]
+        return (Tp(self.pad0) @ np.linalg.inv(NL) @ G @ NL @ Tp(-self.pad))[:2]
+
+    def scores(self, rot: float, sc: float) -> np.ndarray | None:
+        """(2 pad + 1, 2 pad + 1) scores; entry (pad + dy, pad + dx) is thermal level px x against resampled RGB
+        level px x + (dx, dy). None when the rotated RGB covers too little."""
+        if not self.ok:
+            return None
+        sfft, shape, n = self.sfft, self.shape, self.pair.kw["n_orient"]
+        A = self.affine(_similarity_n(float(rot), float(sc)))
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        ch = cv2.warpAffine(self.C0, A, (self.Wc, self.Hc), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        mf = (cv2.warpAffine(self.M0, A, (self.Wc, self.Hc), flags=flags, borderMode=cv2.BORDER_CONSTANT,
+                             borderValue=0) > 0.999).astype(np.float32)
+        ch = _shift_orient(ch, float(rot) / (180.0 / n))
+        nr = float(mf.sum())
+        if nr < 50:
+            return None
+        W = 2 * self.pad + 1
+        muR = (ch * mf[:, :, None]).sum((0, 1)) / nr
+        Rz = (ch - muR) * mf[:, :, None]
+        FR = sfft.rfft2(np.moveaxis(Rz, 2, 0), s=shape, workers=1)
+        num = sfft.irfft2((self.FT * FR).sum(0), s=shape, workers=1)[:W, :W]
+        ov = sfft.irfft2(self.FM * sfft.rfft2(mf, s=shape, workers=1), s=shape, workers=1)[:W, :W]
+        e2 = sfft.irfft2(self.FM * sfft.rfft2((Rz * Rz).sum(2), s=shape, workers=1), s=shape, workers=1)[:W, :W]
+        ok = ov >= self.min_overlap * self.cnt
+        return np.where(ok, num / np.sqrt(np.maximum(e2, 1e-9) * self.Tn2 * np.maximum(ov, 1.0) / self.cnt), -np.inf)
+
+
+def _peak_evidence(pair: _Pair, H: np.ndarray, long_side: int = 240, shift_frac: float = 0.06,
+                  exclude_px: int = 3) -> dict:
+    """How distinct the alignment at H is from its shifted neighbours, scale-free across scenes.
+
+    The correlation map over every integer shift of +-`shift_frac` of the long side at a `long_side` level:
+    `peak` is the best score within 1 level px of H; `second` the best score farther than `exclude_px`;
+    `z` = (peak - median) / (1.4826 MAD) of the scores outside the exclusion disc; `ratio` = second / peak
+    (1: a shifted alignment fits as well, no evidence for this one)."""
+    sc = _ShiftScorer(pair, H, long_side, shift_frac, 0.0, 1.0)
+    S = sc.scores(0.0, 1.0)
+    nan = {"peak": math.nan, "second": math.nan, "z": math.nan, "ratio": math.nan}
+    if S is None:
+        return nan
+    p = sc.pad
+    yy, xx = np.mgrid[-p:p + 1, -p:p + 1]
+    r2 = xx * xx + yy * yy
+    fin = np.isfinite(S)
+    near = fin & (r2 <= 2)
+    far = fin & (r2 > exclude_px * exclude_px)
+    if not near.any() or far.sum() < 20:
+        return nan
+    peak = float(S[near].max())
+    out = S[far]
+    med = float(np.median(out))
+    mad = 1.4826 * float(np.median(np.abs(out - med)))
+    second = float(out.max())
+    return {"peak": peak, "second": second, "z": (peak - med) / mad if mad > 0 else math.inf,
+            "ratio": second / peak if peak > 0 else math.inf}
+
+
 def _coarse_search(pair: _Pair, H_base: np.ndarray, rots, scales, shift_frac: float, long_side: int,
                    top_k: int, min_overlap: float = 0.5) -> list[tuple[float, np.ndarray]]:
-    """Candidates (score, G), G a normalised-coordinate similarity with H = H_base N^-1 G N, best first.
-
-    The RGB is resampled through H_base once, onto a canvas wide enough for every rotation, scale and shift,
-    and its channels computed there; each (rotation, scale) warps that channel stack (an affine warp of the
-    channels, whose orientation axis is shifted by the rotation) and the translation is the peak of the
-    masked FFT correlation with the thermal channels, normalised by the overlap and by the RGB channel
-    energy inside it."""
-    from scipy import fft as sfft
-
-    lv = pair.level(long_side)
-    wl, hl, NL = lv["wl"], lv["hl"], lv["NL"]
-    n = pair.kw["n_orient"]
-    pad = int(math.ceil(shift_frac * max(wl, hl))) + 2
-    smax = float(max(scales))
-    rmax = math.radians(max(abs(float(r)) for r in rots))
-    half = 0.5 * math.hypot(wl, hl)
-    pad0 = pad + int(math.ceil(half * (smax * (1 + rmax) - 1) + 0.5 * max(wl, hl) * (smax - 1))) + 4
-    mT = lv["mask"].astype(np.float32)
-    cnt = float(mT.sum())
-    if cnt < 50:
+    """Candidates (score, G), G a normalised-coordinate similarity with H = H_base N^-1 G N, best first:
+    for each (rotation, scale) of the grid, the translation at the peak of the `_ShiftScorer` map."""
+    sc_ = _ShiftScorer(pair, H_base, long_side, shift_frac, max(abs(float(r)) for r in rots), float(max(scales)),
+                       min_overlap)
+    if not sc_.ok:
         return []
-    mu = (lv["ch"] * mT[:, :, None]).sum((0, 1)) / cnt
-    Tz = (lv["ch"] - mu) * mT[:, :, None]
-    Hc, Wc = hl + 2 * pad, wl + 2 * pad
-    shape = (sfft.next_fast_len(Hc, real=True), sfft.next_fast_len(Wc, real=True))
-    FT = np.conj(sfft.rfft2(np.moveaxis(Tz, 2, 0), s=shape, workers=1))
-    FM = np.conj(sfft.rfft2(mT, s=shape, workers=1))
-    Tn2 = float((Tz * Tz).sum())
-    g0, m0 = pair.resample(H_base, lv, pad0)
-    C0, M0 = _channels_and_mask(g0, m0, pair.kw, lv["erode"])
-    M0 = M0.astype(np.float32)
-    Tp = lambda p: np.array([[1, 0, p], [0, 1, p], [0, 0, 1.0]])  # noqa: E731
+    pad, NL = sc_.pad, sc_.lv["NL"]
+    wl, hl = sc_.lv["wl"], sc_.lv["hl"]
     NLi = np.linalg.inv(NL)
     W = 2 * pad + 1
     cands = []
     for rot in rots:
         for sc in scales:
-            G = _similarity_n(float(rot), float(sc))
-            A = (Tp(pad0) @ NLi @ G @ NL @ Tp(-pad))[:2]
-            ch = cv2.warpAffine(C0, A, (Wc, Hc), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            mf = (cv2.warpAffine(M0, A, (Wc, Hc), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                                 borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0.999).astype(np.float32)
-            ch = _shift_orient(ch, float(rot) / (180.0 / n))
-            nr = float(mf.sum())
-            if nr < 50:
+            score = sc_.scores(float(rot), float(sc))
+            if score is None:
                 continue
-            muR = (ch * mf[:, :, None]).sum((0, 1)) / nr
-            Rz = (ch - muR) * mf[:, :, None]
-            FR = sfft.rfft2(np.moveaxis(Rz, 2, 0), s=shape, workers=1)
-            num = sfft.irfft2((FT * FR).sum(0), s=shape, workers=1)[:W, :W]
-            ov = sfft.irfft2(FM * sfft.rfft2(mf, s=shape, workers=1), s=shape, workers=1)[:W, :W]
-            e2 = sfft.irfft2(FM * sfft.rfft2((Rz * Rz).sum(2), s=shape, workers=1), s=shape, workers=1)[:W, :W]
-            ok = ov >= min_overlap * cnt
-            score = np.where(ok, num / np.sqrt(np.maximum(e2, 1e-9) * Tn2 * np.maximum(ov, 1.0) / cnt), -np.inf)
             iy, ix = np.unravel_index(int(np.argmax(score)), score.shape)
             best = float(score[iy, ix])
             if not np.isfinite(best):
@@ -398,15 +470,15 @@ def _coarse_search(pair: _Pair, H_base: np.ndarray, rots, scales, shift_frac: fl
                 dy = 0.5 * (score[iy - 1, ix] - score[iy + 1, ix]) / den if den < 0 else 0.0
             # thermal level px x matches canvas px x + t + pad, i.e. level px x + t of the resampled RGB
             Tl = np.array([[1, 0, ix - pad + dx], [0, 1, iy - pad + dy], [0, 0, 1.0]])
-            cands.append((best, G @ NL @ Tl @ NLi))
+            cands.append((best, _similarity_n(float(rot), float(sc)) @ NL @ Tl @ NLi))
     cands.sort(key=lambda c: -c[0])
     out: list[tuple[float, np.ndarray]] = []
     cpts = frame_corners(wl, hl)
-    for sc_, G in cands:
+    for s_, G in cands:
         # non-maximum suppression: a candidate is new if its corners differ from every kept one by > 3 px
         q = apply_h(NLi @ G @ NL, cpts)
         if all(np.linalg.norm(q - apply_h(NLi @ G2 @ NL, cpts), axis=1).mean() > 3.0 for _, G2 in out):
-            out.append((sc_, G))
+            out.append((s_, G))
         if len(out) >= top_k:
             break
     return out
@@ -525,6 +597,8 @@ class DenseResult:
     gain: float | None
     residual: float | None
     correction_px: float
+    peak_ratio: float | None = None
+    peak_z: float | None = None
     reasons: list = field(default_factory=list)
     seconds: float = 0.0
     H_prior: np.ndarray | None = None
@@ -598,6 +672,7 @@ def register_dense(thermal: np.ndarray, rgb: np.ndarray, prior_H: np.ndarray | N
                    rgb_mask: np.ndarray | None = None, models: tuple[str, ...] = MODELS,
                    model_penalty: float = 0.004, ridge: float = 0.01,
                    min_corr: float = MIN_CORR, min_gain: float = MIN_GAIN,
+                   min_corr_distinct: float = MIN_CORR_DISTINCT, max_peak_ratio: float = MAX_PEAK_RATIO,
                    prior_range: tuple[float, float, float] = (1.0, 0.03, 0.04),
                    generic_range: tuple[float, float, float] = (7.0, 0.12, 0.12),
                    coarse_px: int = 160, levels: tuple[int, ...] = (240, 320, 480, 640), top_k: int = 3,
@@ -611,8 +686,10 @@ def register_dense(thermal: np.ndarray, rgb: np.ndarray, prior_H: np.ndarray | N
     widths) about the image centres. thermal_mask / rgb_mask: optional valid-pixel masks (default: black
     borders found by `border_mask`). prior_range: (deg, scale fraction, shift fraction of the long side)
     searched around a prior; generic_range: the same without one.
-    The correction is accepted when corr >= min_corr and, with a prior, corr - corr_prior >= min_gain;
-    otherwise H is the prior (with a prior) and confidence "low"."""
+    The correction is accepted when corr >= min_corr, or corr >= min_corr_distinct and its peak ratio (the
+    best correlation more than 3 px away at the 240 px level, over the solution's) <= max_peak_ratio,
+    and, with a prior, corr - corr_prior >= min_gain; otherwise H is the prior (with a prior) and confidence
+    "low"."""
     t0 = time.perf_counter()
     for m in models:
         if m not in MODELS:
@@ -689,9 +766,11 @@ def register_dense(thermal: np.ndarray, rgb: np.ndarray, prior_H: np.ndarray | N
     # corner shift of the correction in thermal px (through the prior's inverse, in the thermal frame)
     corr_px = corner_error(H, H_base, w, h) if has_prior else 0.0
     accepted = model != "none"
-    if accepted and corr < min_corr:
+    ev = _peak_evidence(pair, H) if accepted else {"ratio": math.nan, "z": math.nan}
+    if accepted and corr < min_corr and (corr < min_corr_distinct or not ev["ratio"] <= max_peak_ratio):
         accepted = False
-        reasons.append(f"channel correlation {corr:.3f} < {min_corr:g}")
+        reasons.append(f"channel correlation {corr:.3f} < {min_corr:g}, and not a distinct peak (corr >= "
+                       f"{min_corr_distinct:g} with peak ratio {ev['ratio']:.3f} <= {max_peak_ratio:g})")
     if accepted and has_prior and gain < min_gain:
         accepted = False
         reasons.append(f"gain over the prior {gain:+.3f} < {min_gain:g}")
@@ -701,7 +780,10 @@ def register_dense(thermal: np.ndarray, rgb: np.ndarray, prior_H: np.ndarray | N
                        corr_prior=None if corr_prior is None else float(corr_prior),
                        gain=None if gain is None else float(gain),
                        residual=float(med) if np.isfinite(med) else None,
-                       correction_px=float(corr_px), reasons=reasons, seconds=time.perf_counter() - t0,
+                       correction_px=float(corr_px),
+                       peak_ratio=float(ev["ratio"]) if np.isfinite(ev["ratio"]) else None,
+                       peak_z=float(ev["z"]) if np.isfinite(ev["z"]) else None,
+                       reasons=reasons, seconds=time.perf_counter() - t0,
                        H_prior=H_prior_out, H_candidate=H / H[2, 2],
                        models={m: {"cost": float(costs.get(m, math.inf))} for m in sols})
 

@@ -53,5 +53,6 @@ class Extrinsics(FlightStage):
                 "run_json": {"extrinsics": dict(
                     {k: result[k] for k in ("method", "n_inliers", "delta_t_std_s", "fallbacks", "residual_px", "ok")},
                     # per pair: what measured it, and (dense) its confidence, chosen model and residual
-                    pairs=[{k: p[k] for k in ("frame", "method", "ok", "confidence", "model", "residual", "corr")
+                    pairs=[{k: p[k] for k in ("frame", "method", "ok", "confidence", "model", "residual", "corr",
+                                              "peak_ratio")
                             if k in p} for p in result["pairs"]])}}

@@ -122,6 +122,37 @@ def test_gate_rejects_a_wrong_correction_and_keeps_the_prior():
     assert res.reasons and res.corr < 0.25
 
 
+def test_distinct_peak_accepts_a_weakly_correlated_correction():
+    """Below min_corr a correction still passes when its alignment is one clear peak (a noisy thermal frame
+    correlates little but aligns one way only); without that rule, or under the corr floor, it is refused."""
+    vis = _scene(4)
+    h, w = vis.shape
+    thermal = synthetic_modality_image(vis, np.random.default_rng(5)).astype(np.float32)
+    noisy = np.clip(thermal + np.random.default_rng(1).normal(0, 60, thermal.shape), 0, 255).astype(np.uint8)
+    H = _h_about_centre(w, h, rot_deg=2.0, scale=1.04, tx=5, ty=3, px=0.004)
+    rgb, m = _warp(vis, H)
+    prior = H @ _h_about_centre(w, h, rot_deg=0.7, scale=0.98, tx=4.0, ty=-3.0)
+    res = register_dense(noisy, rgb, prior_H=prior, rgb_mask=m, min_corr=1.0)  # corr alone can never pass
+    assert 0.15 <= res.corr < 0.3 and res.peak_ratio < 0.75  # weak correlation, one clear peak
+    assert res.accepted and corner_error(res.H, H, w, h) < 1.0
+    refused = register_dense(noisy, rgb, prior_H=prior, rgb_mask=m, min_corr=1.0, max_peak_ratio=0.0)
+    assert not refused.accepted and np.allclose(refused.H, prior / prior[2, 2])
+    assert "distinct peak" in refused.reasons[0]
+    floor = register_dense(noisy, rgb, prior_H=prior, rgb_mask=m, min_corr=1.0, min_corr_distinct=0.5)
+    assert not floor.accepted
+
+
+def test_wrong_pair_is_not_a_distinct_peak_of_enough_correlation():
+    """An unrelated image can show a peak (edges of rectangles against discs), but not with the correlation
+    floor: the wrong pair stays refused however distinct its best shift looks."""
+    thermal = synthetic_modality_image(_scene(6), np.random.default_rng(0))
+    unrelated = _scene(7)
+    h, w = thermal.shape
+    res = register_dense(thermal, unrelated, prior_H=_h_about_centre(w, h, rot_deg=0.5, tx=2.0))
+    assert not res.accepted and res.corr < 0.15
+    assert res.peak_ratio is not None and math.isfinite(res.peak_ratio)
+
+
 def test_model_selection_picks_similarity_on_a_similarity_warp():
     vis = _scene(8)
     h, w = vis.shape
