@@ -190,6 +190,18 @@ def _dense_pair(gray: np.ndarray, bgr: np.ndarray, prior_dec: np.ndarray, cfg: E
             "inliers_t": [], "inliers_r": [], "fallbacks": [], "dense": d}
 
 
+def _boresight_out(cfg: ExtrinsicsConfig, fit: dict | None, method: str, info: dict) -> list | None:
+    """The thermal boresight the extrinsics report: None when the fit is off; else the fitted one; else, when
+    the prior stood in for the measurement, the rig's nominal one; else (pairs measured, no fit) None."""
+    if not cfg.boresight:
+        return None
+    if fit:
+        return fit["boresight_deg"]
+    if method == "prior":
+        return list((info.get("thermal_mount") or {}).get("boresight_deg", [0.0, 0.0, 0.0]))
+    return None
+
+
 def _pair_threads() -> int:
     return min(2, os.cpu_count() or 1)
 
@@ -397,8 +409,6 @@ def calibrate_extrinsics(rows: list[dict], info: dict, lidar_dir: Path | None, c
         # thermal boresight (deg) fitted to the pairs through their own poses; the rig's nominal one for
         # the prior; None when measured pairs gave no fit or cfg.boresight is off (the align stage's
         # time_offset "pose" uses it and, without it, shifts H as "pos" does)
-        "thermal_boresight_deg": (None if not cfg.boresight else boresight["boresight_deg"] if boresight else
-                                  list((info.get("thermal_mount") or {}).get("boresight_deg", [0.0, 0.0, 0.0]))
-                                  if method == "prior" else None),
+        "thermal_boresight_deg": _boresight_out(cfg, boresight, method, info),
         "boresight_fit": boresight,
     }
