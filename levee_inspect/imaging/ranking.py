@@ -135,14 +135,18 @@ def measure_region(
     }
 
 
-def flight_reference(frame_meta: list[dict], polarity: str, warm_reference: str = "p90") -> float:
+def flight_reference(frame_meta: list[dict], polarity: str, warm_reference: str = "p90",
+                     cold_reference: str = "p10") -> float:
     """The flight's ground reference for the thermal evidence (deg C, or the frames' own units): the
     median over frames of one per-frame statistic (enhance's t_p10_c / t_median_c / t_p90_c), NaN
     when no frame has it.
 
-    cold (summer): each frame's 10th percentile, what dry ground gets down to (shade, vegetation,
-    moist soil). A frame's median would follow the hot asphalt of a road-dominated frame, and
-    flowing seep water, near its source temperature, lies below the 10th percentile.
+    cold (summer): "p10", each frame's 10th percentile, what dry ground gets down to (shade,
+    vegetation, moist soil), or "median", the ground itself. The 10th percentile lies in the cool
+    tail as soon as water, shade or canopy covers a tenth of the frame (a ditch, the river, a tree
+    line): backflow in a ditch then sits at or above the reference although it stands 9-12 C below
+    the sunlit ground around it. A frame's median follows the hot asphalt of a road-dominated frame;
+    the LiDAR's dry judgement keeps dry cool objects (shade, canopies) out either way.
     warm (winter): "p90", what frozen ground gets up to, or "median", the frozen ground itself. The
     90th percentile of a winter frame lies in its warm tail as soon as warm water covers a tenth of
     it (a ditch of backflow, the river): a seep only partly wetting the frozen ground around it is
@@ -154,10 +158,14 @@ def flight_reference(frame_meta: list[dict], polarity: str, warm_reference: str 
         if warm_reference not in ("p90", "median"):
             raise ValueError(f"unknown warm reference {warm_reference!r} (allowed: p90, median)")
         key = "t_p90_c" if warm_reference == "p90" else "t_median_c"
+    elif polarity == "cold":
+        if cold_reference not in ("p10", "median"):
+            raise ValueError(f"unknown cold reference {cold_reference!r} (allowed: p10, median)")
+        key = "t_p10_c" if cold_reference == "p10" else "t_median_c"
+    elif polarity == "both":
+        key = "t_median_c"
     else:
-        key = {"cold": "t_p10_c", "both": "t_median_c"}.get(polarity)
-        if key is None:
-            raise ValueError(f"unknown polarity {polarity!r} (allowed: cold, warm, both)")
+        raise ValueError(f"unknown polarity {polarity!r} (allowed: cold, warm, both)")
     vals = [m[key] for m in frame_meta if m.get(key) is not None and math.isfinite(m[key])]
     return float(np.median(vals)) if vals else float("nan")
 

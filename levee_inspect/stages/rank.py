@@ -54,6 +54,10 @@ class RankConfig(StageConfig):
         "median", description="polarity warm (winter): the flight's frozen-ground reference for the thermal evidence, "
                            "the median over frames of each frame's median (the frozen ground itself) or of its "
                            "90th percentile (p90: what frozen ground gets up to; configs/dnanet_v1.yaml)")
+    cold_reference: Literal["p10", "median"] = Field(
+        "p10", description="polarity cold (summer): the flight's ground reference for the thermal evidence, the median "
+                           "over frames of each frame's 10th percentile (p10: what dry ground gets down to) or of its "
+                           "median (the ground itself)")
     dry_min_width_m: float = Field(
         0.5, ge=0, description="the dry judgement needs a region at least this wide (width_m: its thickest point, "
                                "imaging.ranking.measure_region): a trickle narrower than the LiDAR's cells is never judged dry, however "
@@ -84,7 +88,7 @@ class Rank(FlightStage):
         pol = polarity_art.read_decision(inputs["polarity"]) if c.polarity == "auto" else c.polarity
         dil, enh, ali = inputs["dilated"], inputs["enhanced"], inputs["aligned"]
         regions, n_frames_det, n_det_raw = [], 0, 0
-        t_ref_c = flight_reference(list(enh.meta.values()), pol, c.warm_reference)
+        t_ref_c = flight_reference(list(enh.meta.values()), pol, c.warm_reference, c.cold_reference)
         # non-radiometric frames (8-bit AGC, raw counts) carry relative values: no contrast in deg C
         # exists, so the reference contrast is a fraction of the flight's own spread of values
         radiometric = all(m.get("radiometric", True) for m in enh.meta.values())

@@ -112,6 +112,31 @@ def test_winter_reference_median_is_the_frozen_ground_when_warm_water_fills_the_
         flight_reference(metas, "warm", "p75")
 
 
+def test_summer_reference_median_is_the_ground_when_a_cool_ditch_fills_the_p10():
+    """A summer flight whose frames are 80 % sunlit ground at 34 +- 2 C and 20 % ditch water and shade at
+    24 C: each frame's 10th percentile lies in the ditch. Backflow in the ditch at 26 C is 8 C below the
+    ground and 2 C above the p10: cold against the median reference only."""
+    from levee_inspect.imaging.ranking import flight_reference
+
+    rng = np.random.default_rng(1)
+    metas = []
+    for _ in range(7):
+        t = np.concatenate([rng.normal(34.0, 2.0, 8000), rng.normal(24.0, 0.3, 2000)])
+        metas.append({"t_p10_c": float(np.percentile(t, 10)), "t_median_c": float(np.median(t)),
+                      "t_p90_c": float(np.percentile(t, 90))})
+    p10 = flight_reference(metas, "cold")  # the default: the 10th percentile
+    assert p10 == flight_reference(metas, "cold", cold_reference="p10") and p10 < 25.0
+    med = flight_reference(metas, "cold", cold_reference="median")
+    assert abs(med - 33.3) < 0.6
+    assert flight_reference(metas, "warm", "median", cold_reference="median") == med  # warm: its own key
+    water = {"avg_intensity": 30.0, "intensity_ratio": 0.45, "void_fraction": 0.0, "lidar": True}
+    s_med = score(dict(water, flight_delta_t_c=26.0 - med), "evidence", "cold", delta_t_ref_c=3.0)
+    s_p10 = score(dict(water, flight_delta_t_c=26.0 - p10), "evidence", "cold", delta_t_ref_c=3.0)
+    assert s_med >= 0.4 > s_p10 == 0.0
+    with pytest.raises(ValueError, match="cold reference"):
+        flight_reference(metas, "cold", cold_reference="p25")
+
+
 def test_a_trickle_narrower_than_a_lidar_cell_is_never_judged_dry_however_long():
     """A 3 px (9 cm) wide, 300 px (9 m) long trickle covers 0.24 m2 of region and more of dilated sample,
     yet the LiDAR sees the ground beside it (ratio 1.0): with dry_min_width_m 0.5 it is not dry; a 24 px
