@@ -33,6 +33,8 @@ rank:
   dry_ratio: 0.85         # a region the LiDAR resolves that is not 15 % darker than its ring is dry
   dry_min_width_m: 0.5    # ... unless narrower than this (a trickle is a fraction of a LiDAR cell wide)
   warm_reference: median  # winter: the frozen ground, not each frame's 90th percentile
+  cold_reference: p10     # summer: each frame's 10th percentile (median: the ground; more false alarms)
+  unresolved_min_contrast_c: 1.0  # a region too small for the LiDAR to judge must be 1 C colder (winter: warmer) than its ring
   polarity: auto
   urgency_avg: 10.0       # the paper's Avg < 10 on the 8-bit intensity image
 locate:

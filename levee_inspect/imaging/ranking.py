@@ -20,6 +20,9 @@ a whole seep, the v1 weights its coldest fragments):
   LiDAR cannot see (a trickle narrower than its cells), not for what it saw dry. How much darker
   "clearly" is depends on the mask: the ring around a whole-object mask lies on the ground
   outside it, the ring around a fragment of a larger wet patch partly on the patch.
+- `lacks_local_contrast`: a region the LiDAR cannot judge (smaller or narrower than its cells, or a
+  flight without LiDAR) has no water evidence of its own; it must then stand out from its ring by a
+  contrast in the hazard's direction, as a seep or trickle does and a patch of cooler ground does not.
 """
 
 from __future__ import annotations
@@ -189,6 +192,39 @@ def core_temperature(ev: dict, polarity: str, t_ref_c: float = float("nan")) -> 
     raise ValueError(f"unknown polarity {polarity!r} (allowed: cold, warm, both)")
 
 
+def lidar_resolves(ev: dict, min_area_m2: float, min_width_m: float = 0.0) -> bool:
+    """True when the LiDAR can judge the region: a LiDAR flight, a LiDAR sample over at least min_area_m2
+    of ground (lidar_area_m2, else area_m2) and a region at least min_width_m wide (width_m, when measured)."""
+    if ev.get("lidar") is False:
+        return False
+    area = ev.get("lidar_area_m2", ev.get("area_m2", 0.0))
+    width = ev.get("width_m")
+    if width is not None and math.isfinite(width) and width < min_width_m:
+        return False
+    return bool(area >= min_area_m2)
+
+
+def local_contrast(ev: dict, polarity: str) -> float:
+    """The region's contrast to its ring in the hazard's direction (deg C; cold: ring minus region, warm:
+    region minus ring, both: its size); NaN without a ring."""
+    dt = ev.get("delta_t_c", float("nan"))
+    if dt is None or not math.isfinite(dt):
+        return float("nan")
+    return {"cold": -dt, "warm": dt, "both": abs(dt)}[polarity]
+
+
+def lacks_local_contrast(ev: dict, polarity: str, min_contrast_c: float, min_area_m2: float,
+                         min_width_m: float = 0.0) -> bool:
+    """True when a region the LiDAR cannot judge (lidar_resolves False: too small, too narrow, or no LiDAR on
+    the flight) is not at least min_contrast_c colder (warm: warmer) than its ring. Such a region has no
+    water evidence of its own, so its ring is the only local evidence: a seep or trickle stands out from
+    the ground right beside it, a patch of cooler ground does not. A region the LiDAR resolves is judged by
+    the LiDAR (lidar_dry) instead. A region without a ring (NaN contrast) lacks it."""
+    if lidar_resolves(ev, min_area_m2, min_width_m):
+        return False
+    return not local_contrast(ev, polarity) >= min_contrast_c
+
+
 def lidar_dry(ev: dict, dry_ratio: float, min_area_m2: float, min_width_m: float = 0.0) -> bool:
     """True when the LiDAR saw the region dry: a LiDAR flight (ev["lidar"] not False), a LiDAR
     sample over at least min_area_m2 of ground (lidar_area_m2, else area_m2), a region at least
@@ -196,16 +232,10 @@ def lidar_dry(ev: dict, dry_ratio: float, min_area_m2: float, min_width_m: float
     dry_ratio of the ring's. Wet ground and water are darker than the ground around them; a region
     too small or too narrow for the LiDAR's cells (a 3-10 cm trickle is one cell's fraction wide
     however long it runs), or with no ring to compare with, is never judged dry."""
-    if ev.get("lidar") is False:
-        return False
     ratio = ev.get("intensity_ratio", float("nan"))
     if ratio is None or not math.isfinite(ratio):
         return False
-    area = ev.get("lidar_area_m2", ev.get("area_m2", 0.0))
-    width = ev.get("width_m")
-    if width is not None and math.isfinite(width) and width < min_width_m:
-        return False
-    return bool(area >= min_area_m2 and ratio >= dry_ratio)
+    return bool(lidar_resolves(ev, min_area_m2, min_width_m) and ratio >= dry_ratio)
 
 
 def score(ev: dict, rule: str, polarity: str = "cold", delta_t_ref_c: float = 8.0, avg_ref: float = 60.0) -> float:

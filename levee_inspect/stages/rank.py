@@ -54,10 +54,16 @@ class RankConfig(StageConfig):
         "median", description="polarity warm (winter): the flight's frozen-ground reference for the thermal evidence, "
                            "the median over frames of each frame's median (the frozen ground itself) or of its "
                            "90th percentile (p90: what frozen ground gets up to; configs/dnanet_v1.yaml)")
+    unresolved_min_contrast_c: float | None = Field(
+        1.0, ge=0, description="on a LiDAR flight, a region too small or too narrow for the LiDAR to judge "
+                                "(dry_min_area_m2, dry_min_width_m) needs at least this contrast to its ring in the "
+                                "hazard's direction (deg C), the only local evidence left for it (on a flight without "
+                                "LiDAR: every region); radiometric frames only; null: off (configs/dnanet_v1.yaml)")
     cold_reference: Literal["p10", "median"] = Field(
         "p10", description="polarity cold (summer): the flight's ground reference for the thermal evidence, the median "
                            "over frames of each frame's 10th percentile (p10: what dry ground gets down to) or of its "
-                           "median (the ground itself)")
+                           "median (the ground itself: finds backflow in a ditch that fills the p10, but passes "
+                           "more summer false alarms; docs/dnanet.md)")
     dry_min_width_m: float = Field(
         0.5, ge=0, description="the dry judgement needs a region at least this wide (width_m: its thickest point, "
                                "imaging.ranking.measure_region): a trickle narrower than the LiDAR's cells is never judged dry, however "
@@ -77,6 +83,7 @@ class Rank(FlightStage):
         from levee_inspect.imaging.ranking import (
             core_temperature,
             flight_reference,
+            lacks_local_contrast,
             lidar_dry,
             measure_region,
             score,
@@ -134,6 +141,9 @@ class Rank(FlightStage):
                 why = "no LiDAR coverage"
             elif c.dry_ratio is not None and lidar_dry(ev, c.dry_ratio, c.dry_min_area_m2, c.dry_min_width_m):
                 why = "dry at LiDAR"
+            elif c.unresolved_min_contrast_c is not None and radiometric and lacks_local_contrast(
+                    ev, pol, c.unresolved_min_contrast_c, c.dry_min_area_m2, c.dry_min_width_m):
+                why = "no local contrast"
             elif c.avg_cut is not None and not (math.isfinite(ev["avg_intensity"]) and ev["avg_intensity"] < c.avg_cut):
                 why = "avg_cut"
             elif c.rule == "evidence" and c.min_score is not None and ev["score"] < c.min_score:

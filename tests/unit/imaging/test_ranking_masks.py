@@ -161,3 +161,24 @@ def test_a_trickle_narrower_than_a_lidar_cell_is_never_judged_dry_however_long()
     assert lidar_dry(ev_t, 0.85, 0.25)  # by area alone the trickle was judged dry
     assert not lidar_dry(ev_t, 0.85, 0.25, min_width_m=0.5)
     assert lidar_dry(ev_w, 0.85, 0.25, min_width_m=0.5)
+
+
+def test_a_region_the_lidar_cannot_judge_needs_local_contrast():
+    """Small regions the LiDAR cannot judge must stand >= min_contrast from their ring in the hazard's
+    direction; a region the LiDAR resolves is left to the dry rule; without LiDAR every region is asked."""
+    from levee_inspect.imaging.ranking import lacks_local_contrast
+
+    small_blob = {"lidar": True, "area_m2": 0.05, "lidar_area_m2": 0.05, "width_m": 0.2, "delta_t_c": -0.3}
+    small_seep = dict(small_blob, delta_t_c=-2.9)
+    big_patch = {"lidar": True, "area_m2": 20.0, "lidar_area_m2": 20.0, "width_m": 3.0, "delta_t_c": 0.0}
+    kw = dict(min_contrast_c=1.0, min_area_m2=0.25, min_width_m=0.5)
+    assert lacks_local_contrast(small_blob, "cold", **kw)
+    assert not lacks_local_contrast(small_seep, "cold", **kw)
+    assert lacks_local_contrast(small_seep, "warm", **kw)  # 2.9 C colder is no warm evidence
+    assert not lacks_local_contrast(dict(small_blob, delta_t_c=1.4), "warm", **kw)
+    assert not lacks_local_contrast(dict(small_blob, delta_t_c=1.4), "both", **kw)
+    assert not lacks_local_contrast(big_patch, "cold", **kw)  # resolved: the LiDAR judges it
+    assert lacks_local_contrast(dict(big_patch, lidar=False), "cold", **kw)  # no LiDAR: asked too
+    narrow = dict(big_patch, width_m=0.1, delta_t_c=-0.4)  # a long thin strip the cells cannot resolve
+    assert lacks_local_contrast(narrow, "cold", **kw)
+    assert lacks_local_contrast(dict(small_blob, delta_t_c=float("nan")), "cold", **kw)  # no ring
