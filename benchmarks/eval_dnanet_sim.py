@@ -115,6 +115,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", type=Path, default=None)
     ap.add_argument("--figure-frames", type=int, default=6)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--flips", type=int, default=1, choices=(1, 2, 4),
+                    help="test-time flips averaged (models.infer.forward_probs); 1: one pass")
     ap.add_argument("--bf16", action="store_true",
                     help="also run every frame under bf16 autocast and report its IoU beside fp32 (issue 14: within "
                          "0.5 points); on a CPU without native bf16 this is emulated and slow, but the numbers hold")
@@ -142,7 +144,7 @@ def main(argv=None) -> int:
         ign = ds.load_ignore(i, mask.shape)
         ign_b = ign != 0 if ign is not None else None
         t = time.perf_counter()
-        prob = forward_probs(model, [img], norm)[0]
+        prob = forward_probs(model, [img], norm, flips=a.flips)[0]
         t_net += time.perf_counter() - t
         pred = prob > 0.5
         if a.bf16:

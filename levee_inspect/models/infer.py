@@ -72,11 +72,13 @@ def cpu_supports_bf16() -> bool:
     return " avx512_bf16" in flags or " amx_bf16" in flags
 
 
-def forward_probs(model, images: list[np.ndarray], norm: dict, bf16: bool = False) -> list[np.ndarray]:
+def forward_probs(model, images: list[np.ndarray], norm: dict, bf16: bool = False, flips: int = 1) -> list[np.ndarray]:
     """Fused-head probabilities for same-size (H, W) uint8 images -> list of (H, W) float32 in [0, 1].
 
     A checkpoint trained at norm["input_scale"] = s != 1 sees frames resized by s (INTER_AREA) and its
     probabilities are resized back to (H, W) bilinearly, so callers always get full-size maps.
+    flips: 1 (one pass), 2 (the mean with the horizontally flipped pass) or 4 (and the vertical and
+    both-axes flips): test-time augmentation with the flips the network was trained with.
     """
     import cv2
     import torch
@@ -88,9 +90,18 @@ def forward_probs(model, images: list[np.ndarray], norm: dict, bf16: bool = Fals
     if scale != 1.0:
         size = (max(int(round(w * scale)), 1), max(int(round(h * scale)), 1))
         images = [cv2.resize(im, size, interpolation=cv2.INTER_AREA) for im in images]
+    if flips not in (1, 2, 4):
+        raise ValueError(f"flips must be 1, 2 or 4, got {flips}")
     x = normalise(np.stack(images), norm).contiguous(memory_format=torch.channels_last)
+    dims = [(), (3,), (2,), (2, 3)][:flips]
     with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(bf16)):
-        prob = torch.sigmoid(model(x)[-1].float())[:, 0].contiguous().numpy()
+        acc = None
+        for d in dims:
+            xi = torch.flip(x, d).contiguous(memory_format=torch.channels_last) if d else x
+            pi = torch.sigmoid(model(xi)[-1].float())
+            pi = torch.flip(pi, d) if d else pi
+            acc = pi if acc is None else acc + pi
+        prob = (acc / len(dims))[:, 0].contiguous().numpy()
     out = []
     for p in prob:
         if scale != 1.0:

@@ -82,3 +82,23 @@ def test_conv_bn_folding_keeps_the_outputs_and_removes_every_batchnorm():
         np.testing.assert_allclose(a.numpy(), b.numpy(), atol=1e-5)
     with np.testing.assert_raises(ValueError):
         fuse_conv_bn(DNANet(**ARCH).train())
+
+
+def test_flip_tta_is_the_mean_of_the_flipped_passes_flipped_back():
+    import pytest
+
+    from levee_inspect.models.infer import forward_probs
+
+    torch.manual_seed(0)
+    net = DNANet(**ARCH).eval()
+    norm = dict(NORMALISATION)
+    img = np.random.default_rng(2).integers(0, 256, (24, 40), dtype=np.uint8)
+    one = forward_probs(net, [img], norm)[0]
+    lr = forward_probs(net, [np.ascontiguousarray(img[:, ::-1])], norm)[0][:, ::-1]
+    ud = forward_probs(net, [np.ascontiguousarray(img[::-1])], norm)[0][::-1]
+    both = forward_probs(net, [np.ascontiguousarray(img[::-1, ::-1])], norm)[0][::-1, ::-1]
+    np.testing.assert_allclose(forward_probs(net, [img], norm, flips=2)[0], (one + lr) / 2, atol=1e-5)
+    np.testing.assert_allclose(forward_probs(net, [img], norm, flips=4)[0], (one + lr + ud + both) / 4, atol=1e-5)
+    assert np.abs(one - lr).max() > 1e-4  # the flips do change the random network's answer
+    with pytest.raises(ValueError, match="flips"):
+        forward_probs(net, [img], norm, flips=3)
