@@ -187,7 +187,8 @@ def _dense_pair(gray: np.ndarray, bgr: np.ndarray, prior_dec: np.ndarray, cfg: E
     d = res.to_dict()
     return {"step": "dense", "ok": bool(res.accepted), "H": np.asarray(res.H) if res.accepted else None,
             "n_matches": 0, "n_inliers": 0, "method_used": "dense" if res.accepted else None,
-            "inliers_t": [], "inliers_r": [], "fallbacks": [], "dense": d}
+            "inliers_t": [], "inliers_r": [], "fallbacks": [], "dense": d,
+            "dense_step": res.step_record()}
 
 
 def _boresight_out(cfg: ExtrinsicsConfig, fit: dict | None, method: str, info: dict) -> list | None:
@@ -223,8 +224,7 @@ def _calibrate_pair(row: dict, info: dict, lidar_dir: Path | None,
             prior_full = np.asarray(rig_h, dtype=np.float64)
         rep = _dense_pair(gray, bgr, S @ prior_full, cfg)
         dense_info = rep["dense"]
-        steps = [{k: rep["dense"][k] for k in ("accepted", "confidence", "model", "corr", "gain", "peak_ratio",
-                                                 "correction_px", "residual", "reasons")} | {"step": "dense", "ok": rep["ok"]}]
+        steps = [rep["dense_step"] | {"step": "dense", "ok": rep["ok"]}]
     elif cfg.method in ("xfeat", "xfeat_dense"):
         rig_h = (info.get("rig_extrinsics") or {}).get("H_thermal_to_rgb")
         if cfg.method == "xfeat_dense" and rig_h is not None:

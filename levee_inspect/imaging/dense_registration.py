@@ -605,6 +605,11 @@ class DenseResult:
     H_candidate: np.ndarray | None = None
     models: dict = field(default_factory=dict)
 
+    def step_record(self) -> dict:
+        """The fields a calibration step records for this result (extrinsics.json `steps`)."""
+        return {k: getattr(self, k) for k in ("accepted", "confidence", "model", "corr", "gain", "peak_ratio",
+                                              "correction_px", "residual", "reasons")}
+
     def to_dict(self) -> dict:
         d = asdict(self)
         for k in ("H", "H_prior", "H_candidate"):

@@ -308,8 +308,7 @@ def xfeat_pair_report(gray: np.ndarray, bgr: np.ndarray, f: float, prior: np.nda
                                          max_peak_ratio=cfg.dense_max_peak_ratio)
     d = res.to_dict()
     d["start"] = start
-    steps = [step_of(x), {k: d[k] for k in ("accepted", "confidence", "model", "corr", "gain", "peak_ratio",
-                                             "correction_px", "residual", "reasons", "start")} | {"step": "dense", "ok": res.accepted}]
+    steps = [step_of(x), res.step_record() | {"start": start, "step": "dense", "ok": res.accepted}]
     if res.accepted:
         rep = {"H": np.asarray(res.H), "ok": True, "n_matches": x["n_matches"], "n_inliers": 0,
                "method_used": "xfeat_dense", "inliers_t": [], "inliers_r": []}
