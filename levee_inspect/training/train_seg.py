@@ -89,6 +89,11 @@ class TrainingConfig(BaseModel):
     # fine-tune: start from this checkpoint's weights (same architecture; a fresh optimiser and lr schedule).
     # A bare file name is looked up in levee_inspect/models/weights/. Ignored on --resume (last.pt has them).
     init_weights: str | None = None
+    # init_weights of another DNA-Net (e.g. 4 levels into 5): load every tensor whose name and shape match,
+    # leave the rest at their fresh initialisation. With the same nb_filter prefix the nested nodes X^{i,j},
+    # i + j < the checkpoint's levels, compute exactly what they computed there; the deeper level, its up
+    # path, the fusion block and the heads that moved are new (DNANet's layout in docs/dnanet.md).
+    init_partial: bool = False
 
 
 class SegTrainConfig(BaseModel):
@@ -139,6 +144,15 @@ def evaluate(model, ds, norm: dict, bf16: bool = False, threshold: float = 0.5) 
         prob = predict_probs(model, [img], norm, bf16)[0]
         met.update(prob > threshold, mask, ds.load_ignore(i, mask.shape))
     return met.result()
+
+
+def load_matching(model, state_dict: dict) -> tuple[list[str], list[str]]:
+    """Copy into `model` every tensor of `state_dict` whose name and shape match one of the model's
+    (parameters and buffers); returns (names loaded, names of the model left as initialised)."""
+    own = model.state_dict()
+    take = {k: v for k, v in state_dict.items() if k in own and tuple(own[k].shape) == tuple(v.shape)}
+    model.load_state_dict({**own, **take})
+    return sorted(take), sorted(k for k in own if k not in take)
 
 
 def cosine_lr(step: int, total: int, lr: float, min_lr: float) -> float:
@@ -257,11 +271,19 @@ def train(
     if tc.init_weights and not resume:
         init = _init_path(tc.init_weights)
         ck0 = load_checkpoint(init)
-        if ck0["arch"] != arch:
-            raise ConfigError(f"training.init_weights has a different model: checkpoint {ck0['arch']}, config {arch}",
-                              path=init, hint="use the checkpoint's model section")
-        model.load_state_dict(ck0["state_dict"])
-        train_config["init_weights"] = {"path": str(init), "sha256": _sha256(init)[:12]}
+        if tc.init_partial:
+            loaded, fresh = load_matching(model, ck0["state_dict"])
+            if not loaded:
+                raise ConfigError("training.init_weights shares no tensor with the model", path=init,
+                                  hint="init_partial needs a DNA-Net with the same first widths")
+            train_config["init_weights"] = {"path": str(init), "sha256": _sha256(init)[:12], "partial": True,
+                                            "loaded_tensors": len(loaded), "fresh_tensors": len(fresh)}
+        else:
+            if ck0["arch"] != arch:
+                raise ConfigError(f"training.init_weights has a different model: checkpoint {ck0['arch']}, config {arch}",
+                                  path=init, hint="use the checkpoint's model section, or training.init_partial")
+            model.load_state_dict(ck0["state_dict"])
+            train_config["init_weights"] = {"path": str(init), "sha256": _sha256(init)[:12]}
     if resume:
         if not last_path.is_file():
             raise InputError("nothing to resume", path=last_path, hint="run without --resume first")

@@ -397,6 +397,44 @@ def test_init_weights_starts_from_a_checkpoint_and_refuses_another_model(tmp_pat
         train(_tiny_cfg(epochs=1, steps_per_epoch=1, init_weights="no_such.pt"), data, tmp_path / "d", progress=False)
 
 
+def test_init_partial_grows_a_deeper_dnanet_whose_shared_nodes_compute_what_they_did(tmp_path):
+    import torch
+
+    from levee_inspect.models.dnanet import build_from_arch
+    from levee_inspect.models.weights_io import load_checkpoint
+    from levee_inspect.training.train_seg import load_matching
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=6)
+    train(_tiny_cfg(epochs=1, steps_per_epoch=2), data, tmp_path / "a", progress=False)
+    a = load_checkpoint(tmp_path / "a" / "last.pt")
+    deeper = _tiny_cfg(epochs=1, steps_per_epoch=1, init_weights=str(tmp_path / "a" / "last.pt"))
+    deeper.model.nb_filter = [4, 8, 8, 16]
+    deeper.model.num_blocks = [1, 1, 1]
+    with pytest.raises(ConfigError, match="different model"):  # only with init_partial
+        train(deeper, data, tmp_path / "x", progress=False)
+    deeper.training.init_partial = True
+    train(deeper, data, tmp_path / "b", progress=False)
+    info = load_checkpoint(tmp_path / "b" / "last.pt")["train_config"]["init_weights"]
+    assert info["partial"] and info["loaded_tensors"] > 0 and info["fresh_tensors"] > 0
+    # every node X^{i,j} of the 3-level net (i + j <= 2) computes the same features inside the 4-level one
+    m3, m4 = build_from_arch(a["arch"]).eval(), build_from_arch(load_checkpoint(tmp_path / "b" / "last.pt")["arch"]).eval()
+    m3.load_state_dict(a["state_dict"])
+    loaded, fresh = load_matching(m4, a["state_dict"])
+    assert "nodes.0_2.conv1.weight" in loaded and "nodes.0_3.conv1.weight" in fresh and "fpf_fuse.conv1.weight" in fresh
+    feats: dict = {3: {}, 4: {}}
+    for lv, m in ((3, m3), (4, m4)):
+        for name, node in m.nodes.items():
+            node.register_forward_hook(lambda _m, _i, out, lv=lv, name=name: feats[lv].__setitem__(name, out))
+    x = torch.rand(2, 1, 32, 32)
+    with torch.no_grad():
+        m3(x)
+        m4(x)
+    assert set(feats[3]) == {"0_0", "1_0", "2_0", "0_1", "1_1", "0_2"}
+    for name, f in feats[3].items():
+        assert torch.allclose(f, feats[4][name], atol=1e-5), name
+
+
 def test_area_masks_keep_a_thin_trickle_that_nearest_neighbour_erases():
     """At input_scale 0.25 nearest neighbour keeps every 4th row: a 2 px wide trickle on rows 201-202
     vanishes from the target while the area-resized image still shows it (AugmentConfig.mask_coverage)."""
