@@ -10,7 +10,7 @@ LI     := $(VENV)/bin/levee-inspect
 STAMP  := $(VENV)/.installed
 PYTEST_ARGS ?= -m "not slow"
 
-.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-superpoint
+.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-dnanet-long train-dnanet-deep train-superpoint
 
 install: $(STAMP)
 
@@ -103,6 +103,24 @@ train-dnanet-objects: install
 	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
 	    -c configs/train/dnanet_sim_v2_objects.yaml --out runs/dnanet_sim_v2_objects --no-progress
 	cp runs/dnanet_sim_v2_objects/best.pt levee_inspect/models/weights/dnanet_sim_v2_objects.pt
+
+# the fifth leg: the objects recipe continued from dnanet_sim_v2_objects.pt for 38,000 frames on 2400 frames of the
+# final simulator (seed 0), chosen on seed 1 -> dnanet_sim_v2_long.pt (run `make train-dnanet-objects` first).
+train-dnanet-long: install
+	$(LI) synth-dataset --out $(SIMDATA)/train2400 --n 2400 --no-pairs --seed 0
+	$(LI) synth-dataset --out $(SIMDATA)/val --n 100 --no-pairs --seed 1
+	cat $(SIMDATA)/train2400/split/train.txt $(SIMDATA)/train2400/split/test.txt | sort > $(SIMDATA)/train2400/split/all.txt
+	cat $(SIMDATA)/val/split/train.txt $(SIMDATA)/val/split/test.txt | sort > $(SIMDATA)/val/split/val.txt
+	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_long.yaml --out runs/dnanet_sim_v2_long --no-progress
+	cp runs/dnanet_sim_v2_long/best.pt levee_inspect/models/weights/dnanet_sim_v2_long.pt
+
+# the same leg with five levels (widths 8..128), warm-started from dnanet_sim_v2_objects.pt by training.init_partial
+# -> dnanet_sim_v2_deep.pt (run `make train-dnanet-long` first: its data).
+train-dnanet-deep: install
+	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_deep.yaml --out runs/dnanet_sim_v2_deep --no-progress
+	cp runs/dnanet_sim_v2_deep/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep.pt
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint
