@@ -18,7 +18,7 @@ enhance:
   low_pct: 0.5
   high_pct: 99.5
 segment:
-  weights: dnanet_sim_v2_objects.pt   # simulator v2, object-balanced loss (docs/dnanet.md); v1: -c configs/dnanet_v1.yaml
+  weights: dnanet_sim_v2_deep.pt   # simulator v2, 5 levels, object-balanced loss (docs/dnanet.md); v1: -c configs/dnanet_v1.yaml
   threshold: 0.5
 align:
   time_offset: pos        # eq. 4 with the POS velocity vector

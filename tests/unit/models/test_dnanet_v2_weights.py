@@ -66,3 +66,52 @@ def test_fine_tuned_weights_start_from_v2_run_at_240x192_and_segment_heldout_fra
     fine = _iou(FINE, heldout)
     assert fine["iou"] >= 0.45 and fine["pd_overlap50"] >= 0.4, fine
     assert fine["iou"] >= _iou(V1, heldout)["iou"] + 0.1, fine
+
+
+OBJECTS = default_weights_path().with_name("dnanet_sim_v2_objects.pt")
+LONG = default_weights_path().with_name("dnanet_sim_v2_long.pt")
+DEEP = default_weights_path().with_name("dnanet_sim_v2_deep.pt")
+
+
+def _square_iou(weights, side: int, grey: int) -> float:
+    """IoU of the prediction with one centred square of `grey` (sd 3) on noise around grey 60 (sd 6)."""
+    from levee_inspect.models.infer import SegmentRunner
+
+    rng = np.random.default_rng(0)
+    img = np.clip(rng.normal(60, 6, (512, 640)), 0, 255).astype(np.uint8)
+    y0, x0 = 256 - side // 2, 320 - side // 2
+    img[y0:y0 + side, x0:x0 + side] = np.clip(rng.normal(grey, 3, (side, side)), 0, 255).astype(np.uint8)
+    pred = SegmentRunner(weights, threads=1, bf16=False).predict([img])[0] > 0.5
+    gt = np.zeros_like(pred)
+    gt[y0:y0 + side, x0:x0 + side] = True
+    return float((pred & gt).sum() / (pred | gt).sum())
+
+
+@pytest.mark.skipif(not (DEEP.is_file() and OBJECTS.is_file()), reason="dnanet_sim_v2_deep.pt not shipped")
+def test_deep_weights_are_the_default_five_levels_and_segment_large_objects_whole(heldout):
+    """The default since 2026-12-21 (docs/dnanet.md, "Five levels"): grown from the objects weights by
+    training.init_partial; its fifth level is for large objects of moderate contrast, whose interior the
+    4-level weights lose (benchmarks/probe_dnanet_extent.py)."""
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    assert default_weights_path() == DEEP
+    ck = load_checkpoint(DEEP)
+    assert ck["arch"]["nb_filter"] == [8, 16, 32, 64, 128] and ck["normalisation"]["input_scale"] == 0.25
+    init = ck["train_config"]["init_weights"]
+    assert init["partial"] and init["path"].endswith("dnanet_sim_v2_objects.pt")
+    assert _square_iou(DEEP, 240, 180) >= 0.8
+    assert _square_iou(OBJECTS, 240, 180) < 0.5
+    deep, objects = _iou(DEEP, heldout), _iou(OBJECTS, heldout)
+    assert deep["iou"] >= 0.65 and deep["pd_overlap50"] >= 0.8, deep
+    assert deep["iou"] >= objects["iou"] + 0.03, (deep, objects)
+
+
+@pytest.mark.skipif(not (LONG.is_file() and OBJECTS.is_file()), reason="dnanet_sim_v2_long.pt not shipped")
+def test_long_weights_continue_the_objects_weights_and_segment_heldout_frames_better(heldout):
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    ck = load_checkpoint(LONG)
+    assert ck["arch"] == load_checkpoint(OBJECTS)["arch"]
+    assert ck["train_config"]["init_weights"]["path"].endswith("dnanet_sim_v2_objects.pt")
+    long, objects = _iou(LONG, heldout), _iou(OBJECTS, heldout)
+    assert long["iou"] >= 0.65 and long["iou"] >= objects["iou"] + 0.03, (long, objects)
