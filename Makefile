@@ -71,11 +71,14 @@ sample: install
 # choose on the 100 frames of seed 1; 40 epochs on the 100-epoch cosine, then anneal on a 60-epoch one.
 # About 1.5 h on 2 shared cores. Held-out figures: benchmarks/eval_dnanet_sim.py on seed 2.
 SIMDATA ?= $(HOME)/.cache/levee_inspect/simdata_v2
+# $(call simset,DIR,N,SEED,SPLIT): N frames of SEED into $(SIMDATA)/DIR, all of them listed in split/SPLIT.txt
+define simset
+$(LI) synth-dataset --out $(SIMDATA)/$(1) --n $(2) --no-pairs --seed $(3)
+cat $(SIMDATA)/$(1)/split/train.txt $(SIMDATA)/$(1)/split/test.txt | sort > $(SIMDATA)/$(1)/split/$(4).txt
+endef
 train-dnanet: install
-	$(LI) synth-dataset --out $(SIMDATA)/train --n 1200 --no-pairs --seed 0
-	$(LI) synth-dataset --out $(SIMDATA)/val --n 100 --no-pairs --seed 1
-	cat $(SIMDATA)/train/split/train.txt $(SIMDATA)/train/split/test.txt | sort > $(SIMDATA)/train/split/all.txt
-	cat $(SIMDATA)/val/split/train.txt $(SIMDATA)/val/split/test.txt | sort > $(SIMDATA)/val/split/val.txt
+	$(call simset,train,1200,0,all)
+	$(call simset,val,100,1,val)
 	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
 	    -c configs/train/dnanet_sim_v2.yaml --out runs/dnanet_sim_v2 --until-epoch 40 --no-progress
 	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
@@ -107,10 +110,8 @@ train-dnanet-objects: install
 # the fifth leg: the objects recipe continued from dnanet_sim_v2_objects.pt for 38,000 frames on 2400 frames of the
 # final simulator (seed 0), chosen on seed 1 -> dnanet_sim_v2_long.pt (run `make train-dnanet-objects` first).
 train-dnanet-long: install
-	$(LI) synth-dataset --out $(SIMDATA)/train2400 --n 2400 --no-pairs --seed 0
-	$(LI) synth-dataset --out $(SIMDATA)/val --n 100 --no-pairs --seed 1
-	cat $(SIMDATA)/train2400/split/train.txt $(SIMDATA)/train2400/split/test.txt | sort > $(SIMDATA)/train2400/split/all.txt
-	cat $(SIMDATA)/val/split/train.txt $(SIMDATA)/val/split/test.txt | sort > $(SIMDATA)/val/split/val.txt
+	$(call simset,train2400,2400,0,all)
+	$(call simset,val,100,1,val)
 	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
 	    -c configs/train/dnanet_sim_v2_long.yaml --out runs/dnanet_sim_v2_long --no-progress
 	cp runs/dnanet_sim_v2_long/best.pt levee_inspect/models/weights/dnanet_sim_v2_long.pt

@@ -147,9 +147,10 @@ def flight_reference(frame_meta: list[dict], polarity: str, warm_reference: str 
     cold (summer): "p10", each frame's 10th percentile, what dry ground gets down to (shade,
     vegetation, moist soil), or "median", the ground itself. The 10th percentile lies in the cool
     tail as soon as shade or canopy covers a tenth of the frame (a tree line): backflow in a ditch
-    then sits at or above the reference although it stands 9-12 C below the sunlit ground around it. With the median, though, most summer regions the network flags
-    earn the full thermal evidence and pass without water evidence (more false alarms on the
-    development flights, docs/dnanet.md), so "p10" is the rank stage's default.
+    then sits at or above the reference although it stands 9-12 C below the sunlit ground around
+    it. With the median, though, most summer regions the network flags earn the full thermal
+    evidence and pass without water evidence (more false alarms on the development flights,
+    docs/dnanet.md), so "p10" is the rank stage's default.
     warm (winter): "p90", what frozen ground gets up to, or "median", the frozen ground itself. The
     90th percentile of a winter frame lies in its warm tail as soon as warm water covers a tenth of
     it (a ditch of backflow, the river): a seep only partly wetting the frozen ground around it is
