@@ -4,10 +4,14 @@ as used by the paper (Su et al. 2024, section 3.4, eqs. 5-6) to segment cold reg
 Public API
 ----------
 DNANet(in_channels=1, num_classes=1, nb_filter=(16, 32, 64, 128, 256), num_blocks=(2, 2, 2, 2),
-       deep_supervision=True)
+       deep_supervision=True, fine_factor=0, fine_width=8)
     forward(x (N, C, H, W) float32, normalised) -> list of (N, 1, H, W) logits (deep supervision:
     one per top node L^{0,1} .. L^{0,L-2} then the fused head, fused LAST) or a one-element list.
     Any H, W: the input is reflect-padded to a multiple of the stride 2^(levels-1) and cropped back.
+    fine_factor f > 0 (ours, not published; issue 14): x is given at f times the resolution the nested U
+    works at. The U sees x averaged over f x f cells (= the frame resized by INTER_AREA to 1/f of x), and a
+    fine head at x's resolution corrects the fused logits there (see FINE HEAD below); every output is at
+    x's resolution (the U's ones bilinearly upsampled), the refined one LAST.
 BACKBONES = {"resnet10": (1,1,1,1), "resnet18": (2,2,2,2), "resnet34": (3,4,6,3)}
 ChannelAttention, SpatialAttention, ResCBAMBlock   (CSAM, eq. 6, inside residual blocks)
 normalise(images uint8 (N, H, W)) -> (N, 1, H, W) float32 tensor; NORMALISATION dict (stored in checkpoints)
@@ -21,6 +25,12 @@ Layout (the published one, generalised to len(nb_filter) levels):
   FPF       the last node of every level, L^{i, L-1-i}, 1x1-projected to nb_filter[0] channels and
             upsampled to full size, concatenated with L^{0, L-1} and fused by one residual block.
   heads     1x1 conv logits on L^{0,1}, ..., L^{0,L-2} and on the fused map (deep supervision).
+FINE HEAD (fine_factor f > 0): s = ReLU(conv3x3(x)) (fine_width channels at x's resolution), u = the fused
+            map (nb_filter[0] channels) and z = the fused head's logit, both bilinearly upsampled by f
+            (align_corners False: pixel centres, as the INTER_AREA step down); the refined logit is
+            z + conv1x1(R([s, u, z])), R one residual CSAM block; the 1x1 starts at zero, so an untrained
+            head returns the U's logit. Why: at input scale 0.25 a 4-px band around every boundary is
+            decided on 1/16 of the pixels (5.6 % of the union on the validation frames of simulator v2).
 Differences from the published code, on purpose: down-sampling in the interactive skips is 2x2 max-pool
 (as eq. 5 of both papers says) instead of bilinear 0.5x resampling; the channel MLP hidden width is
 max(C // 16, 1) so very narrow variants work; input is 1-channel (thermal), not ImageNet-normalised RGB.
@@ -130,8 +140,12 @@ class DNANet(nn.Module):
         nb_filter: tuple[int, ...] | list[int] = (16, 32, 64, 128, 256),
         num_blocks: tuple[int, ...] | list[int] | str = (2, 2, 2, 2),
         deep_supervision: bool = True,
+        fine_factor: int = 0,
+        fine_width: int = 8,
     ):
         super().__init__()
+        if int(fine_factor) < 0 or int(fine_width) < 1:
+            raise ValueError("fine_factor must be >= 0 and fine_width >= 1")
         if isinstance(num_blocks, str):
             if num_blocks not in BACKBONES:
                 raise ValueError(f"unknown backbone {num_blocks!r}; use one of {sorted(BACKBONES)}")
@@ -163,12 +177,39 @@ class DNANet(nn.Module):
         self.fpf_fuse = ResCBAMBlock(nb_filter[0] * levels, nb_filter[0])
         n_heads = (levels - 1) if self.deep_supervision else 1  # top nodes 0_1..0_{L-2} + fused
         self.heads = nn.ModuleList([nn.Conv2d(nb_filter[0], num_classes, 1) for _ in range(n_heads)])
+        self.fine_factor = int(fine_factor)
+        if self.fine_factor:
+            self.fine_stem = nn.Conv2d(in_channels, fine_width, 3, padding=1)
+            self.fine_block = ResCBAMBlock(fine_width + nb_filter[0] + num_classes, fine_width)
+            self.fine_head = nn.Conv2d(fine_width, num_classes, 1)
+            nn.init.zeros_(self.fine_head.weight)
+            nn.init.zeros_(self.fine_head.bias)
 
     @staticmethod
     def _up(x: torch.Tensor, size: torch.Size) -> torch.Tensor:
         return F.interpolate(x, size=size, mode="bilinear", align_corners=True)
 
     def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        if not self.fine_factor:
+            return self._forward_u(x)[0]
+        f = self.fine_factor
+        h, w = x.shape[-2:]
+        pad_h, pad_w = (-h) % f, (-w) % f
+        xp = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate") if (pad_h or pad_w) else x
+        outs, fused = self._forward_u(F.avg_pool2d(xp, f))
+        size = xp.shape[-2:]
+
+        def up(t: torch.Tensor) -> torch.Tensor:
+            return F.interpolate(t, size=size, mode="bilinear", align_corners=False)
+
+        ups = [up(o) for o in outs]
+        z = ups[-1]
+        fine = self.fine_block(torch.cat([F.relu(self.fine_stem(xp)), up(fused), z], dim=1))
+        ups.append(z + self.fine_head(fine))
+        return [o[..., :h, :w] for o in ups]
+
+    def _forward_u(self, x: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """The nested U: (its logits as forward returns them without a fine head, the fused map)."""
         h, w = x.shape[-2:]
         pad_h = (-h) % self.stride
         pad_w = (-w) % self.stride
@@ -195,12 +236,12 @@ class DNANet(nn.Module):
             outs = [head(t) for head, t in zip(self.heads, tops, strict=True)]
         else:
             outs = [self.heads[0](fused)]
-        return [o[..., :h, :w] for o in outs]
+        return [o[..., :h, :w] for o in outs], fused[..., :h, :w]
 
 
 def build_from_arch(arch: dict) -> DNANet:
     """DNANet from the "arch" dict of a checkpoint (all constructor arguments)."""
-    allowed = {"in_channels", "num_classes", "nb_filter", "num_blocks", "deep_supervision"}
+    allowed = {"in_channels", "num_classes", "nb_filter", "num_blocks", "deep_supervision", "fine_factor", "fine_width"}
     unknown = set(arch) - allowed
     if unknown:
         raise ValueError(f"unknown DNANet arguments {sorted(unknown)}")

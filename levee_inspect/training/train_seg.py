@@ -49,6 +49,10 @@ class ModelConfig(BaseModel):
     nb_filter: list[int] = Field(default_factory=lambda: [16, 32, 64, 128, 256])
     num_blocks: list[int] | Literal["resnet10", "resnet18", "resnet34"] = "resnet18"
     deep_supervision: bool = True
+    # > 0: the fine head (models.dnanet): the frames at training.input_scale, the nested U at 1/fine_factor
+    # of that, the refined logit at input_scale. 0: DNA-Net as published.
+    fine_factor: int = Field(0, ge=0, le=8)
+    fine_width: int = Field(8, ge=1)
 
 
 class TrainingConfig(BaseModel):
@@ -118,13 +122,16 @@ def arch_of(cfg: SegTrainConfig) -> dict:
     num_blocks = list(BACKBONES[nb]) if isinstance(nb, str) else list(nb)
     # A 4-entry backbone name with fewer levels: use the first levels-1 depths.
     num_blocks = num_blocks[: len(cfg.model.nb_filter) - 1]
-    return {
+    arch = {
         "in_channels": 1,
         "num_classes": 1,
         "nb_filter": list(cfg.model.nb_filter),
         "num_blocks": num_blocks,
         "deep_supervision": cfg.model.deep_supervision,
     }
+    if cfg.model.fine_factor:  # absent otherwise: the arch of every checkpoint before the fine head
+        arch.update(fine_factor=cfg.model.fine_factor, fine_width=cfg.model.fine_width)
+    return arch
 
 
 def predict_probs(model, images: list[np.ndarray], norm: dict, bf16: bool = False) -> list[np.ndarray]:

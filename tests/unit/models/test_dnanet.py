@@ -113,3 +113,103 @@ def test_gradients_reach_every_parameter():
     loss.backward()
     missing = [n for n, p in net.named_parameters() if p.grad is None]
     assert missing == []
+
+
+# --- fine head (fine_factor > 0) -------------------------------------------------------------------------
+
+
+def _with_stats(net: torch.nn.Module) -> torch.nn.Module:
+    """Non-trivial BatchNorm statistics and affine parameters, as after training."""
+    g = torch.Generator().manual_seed(11)
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.copy_(torch.rand(m.running_mean.shape, generator=g) - 0.5)
+            m.running_var.copy_(torch.rand(m.running_var.shape, generator=g) + 0.5)
+            m.weight.data.copy_(torch.rand(m.weight.shape, generator=g) + 0.5)
+            m.bias.data.copy_(torch.rand(m.bias.shape, generator=g) * 0.6 - 0.3)
+    return net
+
+
+def test_untrained_fine_head_returns_the_u_logits_on_the_pooled_frame_upsampled():
+    import torch.nn.functional as F
+
+    torch.manual_seed(5)
+    u = _with_stats(DNANet(**TINY)).eval()
+    fine = DNANet(**TINY, fine_factor=2, fine_width=3).eval()
+    missing, unexpected = fine.load_state_dict(u.state_dict(), strict=False)
+    assert not unexpected and missing and all(k.startswith("fine_") for k in missing)
+    x = torch.randn(2, 1, 40, 48)
+    with torch.inference_mode():
+        ref = u(F.avg_pool2d(x, 2))
+        outs = fine(x)
+    # the U's heads (deep supervision + fused) at x's size, then the refined logit LAST
+    assert len(outs) == len(ref) + 1
+    for o in outs:
+        assert o.shape == (2, 1, 40, 48)
+    for a, b in zip(outs[:-1], ref, strict=True):
+        torch.testing.assert_close(a, F.interpolate(b, size=(40, 48), mode="bilinear", align_corners=False))
+    # the zero-initialised 1x1: the refined logit is the fused one until the head learns
+    torch.testing.assert_close(outs[-1], outs[-2])
+
+
+@pytest.mark.parametrize("hw", [(37, 50), (33, 31)])
+def test_fine_head_odd_sizes_are_padded_and_cropped_back(hw):
+    torch.manual_seed(6)
+    net = DNANet(**TINY, fine_factor=2).eval()
+    torch.nn.init.normal_(net.fine_head.weight)
+    with torch.inference_mode():
+        outs = net(torch.randn(1, 1, *hw))
+    assert [o.shape for o in outs] == [(1, 1, *hw)] * 5
+    assert all(torch.isfinite(o).all() for o in outs)
+    # a trained (non-zero) head changes the refined logit
+    assert not torch.allclose(outs[-1], outs[-2])
+
+
+def test_fine_head_is_built_from_its_arch_and_folds_with_the_batchnorms():
+    import copy
+
+    from levee_inspect.models.infer import fuse_conv_bn
+
+    torch.manual_seed(7)
+    net = build_from_arch({**TINY, "fine_factor": 4, "fine_width": 4})
+    assert net.fine_factor == 4 and net.fine_block.conv1.in_channels == 4 + TINY["nb_filter"][0] + 1
+    torch.nn.init.normal_(net.fine_head.weight, std=0.5)
+    _with_stats(net).eval()
+    x = torch.randn(2, 1, 32, 48)
+    with torch.inference_mode():
+        ref = net(x)
+        out = fuse_conv_bn(copy.deepcopy(net))(x)
+    for a, b in zip(out, ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+    with pytest.raises(ValueError):
+        DNANet(**TINY, fine_factor=-1)
+
+
+def test_fine_head_trains_from_its_zero_init_and_beats_the_fused_logit():
+    """A disc whose edge falls mid-cell at 1/2 resolution: gradients reach the zero-initialised head
+    (zero init is not a dead end) and within 60 steps its refined logit fits the disc at full resolution
+    better than the fused logit of the U below it."""
+    torch.manual_seed(8)
+    net = DNANet(**TINY, fine_factor=2, fine_width=4)
+    yy, xx = torch.meshgrid(torch.arange(32.0), torch.arange(32.0), indexing="ij")
+    y = (((yy - 15.5) ** 2 + (xx - 16.3) ** 2) < 7.3**2).float()[None, None].repeat(4, 1, 1, 1)
+    x = y * 2 - 1 + 0.1 * torch.randn_like(y)
+    opt = torch.optim.Adam(net.parameters(), lr=0.01)
+    head0 = net.fine_head.weight.detach().clone()
+    for _ in range(60):
+        outs = net(x)
+        loss = sum(F_bce(o, y) for o in outs) / len(outs)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert not torch.equal(net.fine_head.weight, head0)
+    with torch.no_grad():  # batch statistics: 60 steps leave the running ones unsettled
+        outs = net(x)
+    err_refined = ((outs[-1] > 0).float() != y).float().mean().item()
+    err_fused = ((outs[-2] > 0).float() != y).float().mean().item()
+    assert err_refined < 0.02
+    assert err_refined < err_fused
+
+
+def F_bce(logit: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    return torch.nn.functional.binary_cross_entropy_with_logits(logit, y)

@@ -492,3 +492,32 @@ def test_object_recall_loss_counts_a_missed_trickle_as_much_as_a_missed_seep():
     out = object_recall_loss(z, torch.zeros((1, 1, 8, 8)))
     out.backward()
     assert float(out.detach()) == 0.0 and z.grad is not None
+
+
+def test_fine_head_starts_from_a_plain_checkpoint_and_trains(tmp_path):
+    """model.fine_factor with init_partial: every tensor of the U comes from the plain checkpoint, only the
+    fine head's are fresh, the checkpoint's arch names the head, and the trained head changes the output."""
+    import torch
+
+    from levee_inspect.models.dnanet import build_from_arch
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    data = tmp_path / "data"
+    _sim_dataset(data, n=6)
+    train(_tiny_cfg(epochs=1, steps_per_epoch=2), data, tmp_path / "a", progress=False)
+    a = load_checkpoint(tmp_path / "a" / "last.pt")
+    assert "fine_factor" not in a["arch"]  # plain DNA-Net checkpoints keep their arch dict
+    fine = _tiny_cfg(epochs=1, steps_per_epoch=3, init_weights=str(tmp_path / "a" / "last.pt"), init_partial=True)
+    fine.model.fine_factor = 2
+    fine.model.fine_width = 3
+    train(fine, data, tmp_path / "b", progress=False)
+    b = load_checkpoint(tmp_path / "b" / "last.pt")
+    assert b["arch"]["fine_factor"] == 2 and b["arch"]["fine_width"] == 3
+    info = b["train_config"]["init_weights"]
+    assert info["loaded_tensors"] == len(a["state_dict"])
+    model = build_from_arch(b["arch"])
+    model.load_state_dict(b["state_dict"])
+    fresh = [k for k in model.state_dict() if k not in a["state_dict"]]
+    assert fresh and all(k.startswith("fine_") for k in fresh)
+    assert info["fresh_tensors"] == len(fresh)
+    assert torch.count_nonzero(b["state_dict"]["fine_head.weight"]) > 0  # the zero init moved
