@@ -10,7 +10,7 @@ LI     := $(VENV)/bin/levee-inspect
 STAMP  := $(VENV)/.installed
 PYTEST_ARGS ?= -m "not slow"
 
-.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-dnanet-long train-dnanet-deep train-superpoint
+.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-dnanet-long train-dnanet-deep train-dnanet-deep-long train-dnanet-deep-fine train-superpoint
 
 install: $(STAMP)
 
@@ -122,6 +122,19 @@ train-dnanet-deep: install
 	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
 	    -c configs/train/dnanet_sim_v2_deep.yaml --out runs/dnanet_sim_v2_deep --no-progress
 	cp runs/dnanet_sim_v2_deep/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep.pt
+
+# the deep weights trained on for 20,000 frames more, side by side (docs/dnanet.md): the control at input scale 0.25
+# -> dnanet_sim_v2_deep_long.pt, and the fine head (models.dnanet FINE HEAD) at input scale 0.5
+# -> dnanet_sim_v2_deep_fine.pt (run `make train-dnanet-long` first: its data; then `make train-dnanet-deep`).
+train-dnanet-deep-long: install
+	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_deep_long.yaml --out runs/dnanet_sim_v2_deep_long --no-progress
+	cp runs/dnanet_sim_v2_deep_long/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep_long.pt
+
+train-dnanet-deep-fine: install
+	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
+	    -c configs/train/dnanet_sim_v2_deep_fine.yaml --out runs/dnanet_sim_v2_deep_fine --no-progress
+	cp runs/dnanet_sim_v2_deep_fine/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep_fine.pt
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint
