@@ -115,3 +115,25 @@ def test_long_weights_continue_the_objects_weights_and_segment_heldout_frames_be
     assert ck["train_config"]["init_weights"]["path"].endswith("dnanet_sim_v2_objects.pt")
     long, objects = _iou(LONG, heldout), _iou(OBJECTS, heldout)
     assert long["iou"] >= 0.65 and long["iou"] >= objects["iou"] + 0.03, (long, objects)
+
+
+DEEP_FINE = default_weights_path().with_name("dnanet_sim_v2_deep_fine.pt")
+
+
+@pytest.mark.skipif(not (DEEP_FINE.is_file() and DEEP.is_file()), reason="dnanet_sim_v2_deep_fine.pt not shipped")
+def test_deep_fine_weights_carry_the_fine_head_at_input_scale_half_and_segment_heldout_frames(heldout):
+    """The opt-in fine-head weights (docs/dnanet.md, "The fine head, trained"): the deep weights' U on the frame
+    at 1/4, a residual CSAM head at 1/2 that corrects its logit; warm-started from the deep weights."""
+    from levee_inspect.models.weights_io import load_checkpoint
+
+    ck = load_checkpoint(DEEP_FINE)
+    assert ck["arch"]["fine_factor"] == 2 and ck["normalisation"]["input_scale"] == 0.5
+    assert ck["arch"]["nb_filter"] == load_checkpoint(DEEP)["arch"]["nb_filter"]
+    init = ck["train_config"]["init_weights"]
+    assert init["partial"] and init["path"].endswith("dnanet_sim_v2_deep.pt")
+    assert any(k.startswith("fine_head.") for k in ck["state_dict"])
+    assert float(ck["state_dict"]["fine_head.weight"].abs().max()) > 0  # the head has learnt something
+    fine, deep = _iou(DEEP_FINE, heldout), _iou(DEEP, heldout)
+    assert fine["iou"] >= 0.65 and fine["pd_overlap50"] >= 0.8, fine
+    assert fine["pd"] >= deep["pd"], (fine, deep)  # finer masks: centroids within 3 px more often (test split 61 vs 57 %)
+    assert _square_iou(DEEP_FINE, 240, 180) >= 0.8
