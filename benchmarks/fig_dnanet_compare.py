@@ -1,10 +1,11 @@
 """Two DNA-Net weights side by side on the held-out frames where the first misses most target pixels (issue 14).
 
     .venv/bin/python benchmarks/fig_dnanet_compare.py --a A.pt --b B.pt --data TEST_DIR --out FIG.png [--n 4]
-        [--season summer|winter|all]
+        [--season summer|winter|all] [--order missed|false_alarm]
 
 Rows: the n frames of TEST_DIR (a `levee-inspect synth-dataset` folder of a seed nothing was trained or chosen
-on) with the most target pixels that A leaves out (ignore pixels excluded), in that order. Columns: the enhanced
+on) with the most target pixels that A leaves out (`--order missed`, the default) or the most pixels A marks
+outside every target (`--order false_alarm`), ignore pixels excluded, in that order. Columns: the enhanced
 frame, A's overlay, B's overlay (green hit, red false alarm, blue missed, hatched ignore: eval_dnanet_sim's
 colours), each with that frame's IoU. The last line printed is JSON (ids and per-frame IoU of both).
 """
@@ -48,6 +49,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--n", type=int, default=4)
     ap.add_argument("--season", choices=("summer", "winter", "all"), default="summer")
+    ap.add_argument("--order", choices=("missed", "false_alarm"), default="missed")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     (ma, na), (mb, nb) = _load(a.a), _load(a.b)
@@ -64,7 +66,8 @@ def main(argv=None) -> int:
             ign = ign != 0 if ign is not None else np.zeros(mask.shape, bool)
             gt = (mask != 0) & ~ign
             pa = (forward_probs(ma, [img], na)[0] > 0.5) & ~ign
-            rows.append((int((gt & ~pa).sum()), i, pa))
+            bad = gt & ~pa if a.order == "missed" else pa & ~gt
+            rows.append((int(bad.sum()), i, pa))
     rows.sort(key=lambda r: -r[0])
     tiles, record = [], []
     with torch.inference_mode():
