@@ -76,6 +76,14 @@ define simset
 $(LI) synth-dataset --out $(SIMDATA)/$(1) --n $(2) --no-pairs --seed $(3)
 cat $(SIMDATA)/$(1)/split/train.txt $(SIMDATA)/$(1)/split/test.txt | sort > $(SIMDATA)/$(1)/split/$(4).txt
 endef
+
+# $(call simleg,DATA,NAME): train configs/train/NAME.yaml on $(SIMDATA)/DATA (all of it), choose on $(SIMDATA)/val,
+# copy the chosen checkpoint to levee_inspect/models/weights/NAME.pt
+define simleg
+$(LI) train --data $(SIMDATA)/$(1) --split split/all.txt --val-data $(SIMDATA)/val \
+    -c configs/train/$(2).yaml --out runs/$(2) --no-progress
+cp runs/$(2)/best.pt levee_inspect/models/weights/$(2).pt
+endef
 train-dnanet: install
 	$(call simset,train,1200,0,all)
 	$(call simset,val,100,1,val)
@@ -88,53 +96,39 @@ train-dnanet: install
 # the second leg (docs/dnanet.md): the v2 weights fine-tuned at input_scale 0.375 on the same 1200 frames of
 # seed 0, chosen on seed 1 -> dnanet_sim_v2_fine.pt (run `make train-dnanet` first: its data and weights).
 train-dnanet-fine: install
-	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_fine.yaml --out runs/dnanet_sim_v2_fine --no-progress
-	cp runs/dnanet_sim_v2_fine/best.pt levee_inspect/models/weights/dnanet_sim_v2_fine.pt
+	$(call simleg,train,dnanet_sim_v2_fine)
 
 # the third leg (docs/dnanet.md): the v2 weights fine-tuned at their own scale with area-resampled masks
 # (training.mask_coverage 0.25) on the same frames, chosen on seed 1 -> dnanet_sim_v2_thin.pt
 # (run `make train-dnanet` first).
 train-dnanet-thin: install
-	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_thin.yaml --out runs/dnanet_sim_v2_thin --no-progress
-	cp runs/dnanet_sim_v2_thin/best.pt levee_inspect/models/weights/dnanet_sim_v2_thin.pt
+	$(call simleg,train,dnanet_sim_v2_thin)
 
 # the fourth leg: from dnanet_sim_v2_thin.pt with the object-balanced loss (training.object_lambda 1.0)
 # -> dnanet_sim_v2_objects.pt, the weights of configs/dnanet_v2.yaml (run `make train-dnanet-thin` first).
 train-dnanet-objects: install
-	$(LI) train --data $(SIMDATA)/train --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_objects.yaml --out runs/dnanet_sim_v2_objects --no-progress
-	cp runs/dnanet_sim_v2_objects/best.pt levee_inspect/models/weights/dnanet_sim_v2_objects.pt
+	$(call simleg,train,dnanet_sim_v2_objects)
 
 # the fifth leg: the objects recipe continued from dnanet_sim_v2_objects.pt for 38,000 frames on 2400 frames of the
 # final simulator (seed 0), chosen on seed 1 -> dnanet_sim_v2_long.pt (run `make train-dnanet-objects` first).
 train-dnanet-long: install
 	$(call simset,train2400,2400,0,all)
 	$(call simset,val,100,1,val)
-	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_long.yaml --out runs/dnanet_sim_v2_long --no-progress
-	cp runs/dnanet_sim_v2_long/best.pt levee_inspect/models/weights/dnanet_sim_v2_long.pt
+	$(call simleg,train2400,dnanet_sim_v2_long)
 
 # the same leg with five levels (widths 8..128), warm-started from dnanet_sim_v2_objects.pt by training.init_partial
 # -> dnanet_sim_v2_deep.pt (run `make train-dnanet-long` first: its data).
 train-dnanet-deep: install
-	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_deep.yaml --out runs/dnanet_sim_v2_deep --no-progress
-	cp runs/dnanet_sim_v2_deep/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep.pt
+	$(call simleg,train2400,dnanet_sim_v2_deep)
 
 # the deep weights trained on for 20,000 frames more, side by side (docs/dnanet.md): the control at input scale 0.25
-# -> dnanet_sim_v2_deep_long.pt, and the fine head (models.dnanet FINE HEAD) at input scale 0.5
+# -> dnanet_sim_v2_deep_long.pt (not shipped), and the fine head (models.dnanet FINE HEAD) at input scale 0.5
 # -> dnanet_sim_v2_deep_fine.pt (run `make train-dnanet-long` first: its data; then `make train-dnanet-deep`).
 train-dnanet-deep-long: install
-	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_deep_long.yaml --out runs/dnanet_sim_v2_deep_long --no-progress
-	cp runs/dnanet_sim_v2_deep_long/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep_long.pt
+	$(call simleg,train2400,dnanet_sim_v2_deep_long)
 
 train-dnanet-deep-fine: install
-	$(LI) train --data $(SIMDATA)/train2400 --split split/all.txt --val-data $(SIMDATA)/val \
-	    -c configs/train/dnanet_sim_v2_deep_fine.yaml --out runs/dnanet_sim_v2_deep_fine --no-progress
-	cp runs/dnanet_sim_v2_deep_fine/best.pt levee_inspect/models/weights/dnanet_sim_v2_deep_fine.pt
+	$(call simleg,train2400,dnanet_sim_v2_deep_fine)
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint
