@@ -7,7 +7,8 @@ Rows: the n frames of TEST_DIR (a `levee-inspect synth-dataset` folder of a seed
 on) with the most target pixels that A leaves out (`--order missed`, the default) or the most pixels A marks
 outside every target (`--order false_alarm`), ignore pixels excluded, in that order. Columns: the enhanced
 frame, A's overlay, B's overlay (green hit, red false alarm, blue missed, hatched ignore: eval_dnanet_sim's
-colours), each with that frame's IoU. The last line printed is JSON (ids and per-frame IoU of both).
+colours), each with that frame's IoU. The last line printed is JSON (ids, per-frame IoU and false-alarm pixels
+of both).
 """
 
 from __future__ import annotations
@@ -84,7 +85,8 @@ def main(argv=None) -> int:
                 cols[k] = cv2.putText(col.copy(), text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2)
             tile = np.concatenate(cols, axis=1)
             tiles.append(cv2.resize(tile, (tile.shape[1] // 2, tile.shape[0] // 2), interpolation=cv2.INTER_AREA))
-            record.append({"id": ds.ids[i], "iou_a": round(ious[0], 3), "iou_b": round(ious[1], 3)})
+            record.append({"id": ds.ids[i], "iou_a": round(ious[0], 3), "iou_b": round(ious[1], 3),
+                           "false_px_a": int((pa & ~gt).sum()), "false_px_b": int((pb & ~gt).sum())})
     a.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(a.out), np.concatenate(tiles, axis=0))
     print(json.dumps({"a": str(a.a), "b": str(a.b), "frames": record, "figure": str(a.out)}))

@@ -4,7 +4,7 @@
 # starts at zero, so the first step computes what the deep weights compute). Why: the deep weights' errors
 # in the 4 px band around target boundaries are 5.6 % of the union on the validation frames, and at input
 # scale 0.25 that band is decided on 1/16 of its pixels; truth masks brought to 0.5 and back keep IoU 98.3 %
-# (96.6 % at 0.25). A step costs ~12 % more than the U alone at 0.25 (one thread, batch 4).
+# (96.6 % at 0.25). A step (one thread, batch 4) cost 0.87 s against the control's 0.63 s, side by side.
 # The recipe of dnanet_sim_v2_deep_long.yaml otherwise (its control, run beside it): same data, seeds, lr.
 model:
   nb_filter: [8, 16, 32, 64, 128]
