@@ -68,3 +68,28 @@ def test_pairs_are_pixel_aligned(tmp_path, summer_day_samples):
         if found >= 2:
             break
     assert found >= 1
+
+
+def test_winter_decoy_frames_are_appended_hazard_free_and_leave_the_mixed_ones_as_they_were(tmp_path):
+    from levee_inspect.synth.dataset import write_dataset
+
+    write_dataset(tmp_path / "m", 3, seed=5, pairs=False)
+    res = write_dataset(tmp_path / "d", 3, seed=5, pairs=False, winter_decoys=4)
+    m, d = tmp_path / "m", tmp_path / "d"
+    assert res["n"] == 7
+    rows = list(csv.DictReader(open(d / "samples.csv")))
+    assert [r["profile"] for r in rows] == ["mixed"] * 3 + ["winter_decoys"] * 4
+    for sid in ("000000", "000001", "000002"):  # the mixed frames and their split do not move
+        assert (m / "images" / f"{sid}.tif").read_bytes() == (d / "images" / f"{sid}.tif").read_bytes()
+        assert (m / "masks" / f"{sid}.png").read_bytes() == (d / "masks" / f"{sid}.png").read_bytes()
+    assert set((m / "split" / "test.txt").read_text().split()) <= set((d / "split" / "test.txt").read_text().split())
+    ids = sorted((d / "split" / "train.txt").read_text().split() + (d / "split" / "test.txt").read_text().split())
+    assert ids == [f"{i:06d}" for i in range(7)]
+    objs = list(csv.DictReader(open(d / "objects.csv")))
+    for r in rows[3:]:
+        assert r["season"] == "winter" and r["polarity"] == "warm" and int(r["n_hazard_px"]) == 0
+        assert 20.0 <= float(r["altitude_m"]) <= 35.0
+        h = cv2.imread(str(d / "hazard_masks" / f"{r['id']}.png"), cv2.IMREAD_UNCHANGED)
+        assert not h.any()
+        assert not any(o["is_hazard"] == "True" for o in objs if o["id"] == r["id"])
+    assert "--winter-decoys 4" in (d / "README.md").read_text()
