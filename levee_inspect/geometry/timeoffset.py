@@ -16,6 +16,12 @@ pose_homography(cam_t, pose_t, cam_r, pose_r, dsm=None, ground_z=None, n=9) -> (
     attitude change over delta_t (a roll or pitch rate of 1 deg/s over 0.12 s is 0.12 deg = 2.3 thermal px at
     19 mm / 17 um) and by the terrain relief seen from the baseline delta_t * V (0.36 m at 3 m/s: 1 px of
     parallax between ground 2.5 m apart in height at 30 m). The POS has both camera poses; this uses them.
+raycast_map(cam_t, pose_t, cam_r, pose_r, dsm=None, ground_z=None, step_px=8) -> PixelMap
+    The per-frame map of "raycast" mode: the same two poses, but every node of a step_px grid of thermal pixels
+    is its own ray through the DSM into the RGB camera, and pixels between nodes are interpolated bilinearly.
+    No plane: the relief parallax that a homography cannot hold (4.3 px at the corners of the sample's
+    NUC-delayed frames, whose baseline is 3-5x the usual) stays in the map.
+PixelMap.at(uv) -> (N, 2) RGB px ; PixelMap.dense(scale=1.0) -> (mapx, mapy) float32 (H, W) for cv2.remap
 
 Sign and axis conventions (both functions): delta_t = t_TIR - t_RGB (seconds). When delta_t_i - delta_t_std
 is positive the thermal frame was taken later than in the calibration pairs, so it sees ground that lies
@@ -101,3 +107,69 @@ def shifted_homography(H: np.ndarray, d_m: float, d_n: float) -> np.ndarray:
     T = np.array([[1.0, 0.0, float(d_n)], [0.0, 1.0, float(d_m)], [0.0, 0.0, 1.0]])
     out = np.asarray(H, np.float64) @ T
     return out / out[2, 2]
+
+
+class PixelMap:
+    """thermal px -> RGB px of one frame on a grid of nodes (`u` columns x `v` rows of thermal pixel
+    coordinates, both ascending, first node 0, last node width-1 / height-1), bilinear between nodes.
+    `rgb` (len(v), len(u), 2) holds the RGB pixel of each node."""
+
+    def __init__(self, u: np.ndarray, v: np.ndarray, rgb: np.ndarray, shape: tuple[int, int]):
+        self.u, self.v = np.asarray(u, np.float64), np.asarray(v, np.float64)
+        self.rgb = np.asarray(rgb, np.float64)
+        self.shape = (int(shape[0]), int(shape[1]))
+        if self.rgb.shape != (len(self.v), len(self.u), 2) or not np.isfinite(self.rgb).all():
+            raise ValueError("PixelMap needs a finite (rows, cols, 2) node array matching u and v")
+
+    def _cells(self, x: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        i = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, len(nodes) - 2)
+        t = (x - nodes[i]) / (nodes[i + 1] - nodes[i])
+        return i, t[..., None]
+
+    def at(self, uv) -> np.ndarray:
+        """(N, 2) thermal px -> (N, 2) RGB px (bilinear between nodes, linear extrapolation outside)."""
+        uv = np.asarray(uv, np.float64).reshape(-1, 2)
+        i, tu = self._cells(uv[:, 0], self.u)
+        j, tv = self._cells(uv[:, 1], self.v)
+        g = self.rgb
+        top = g[j, i] * (1 - tu) + g[j, i + 1] * tu
+        bot = g[j + 1, i] * (1 - tu) + g[j + 1, i + 1] * tu
+        return top * (1 - tv) + bot * tv
+
+    def dense(self, scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(mapx, mapy) float32 (H, W): the RGB pixel of every thermal pixel, times `scale` (e.g. 1 / the
+        reduction of an RGB image read at a lower resolution), for cv2.remap."""
+        h, w = self.shape
+        i, tu = self._cells(np.arange(w, dtype=np.float64), self.u)
+        j, tv = self._cells(np.arange(h, dtype=np.float64), self.v)
+        g = self.rgb
+        # along columns for the node rows, then along rows: separable bilinear
+        rows = g[:, i] * (1 - tu)[None] + g[:, i + 1] * tu[None]  # (len(v), W, 2)
+        full = rows[j] * (1 - tv)[:, None] + rows[j + 1] * tv[:, None]  # (H, W, 2)
+        full *= scale
+        return full[..., 0].astype(np.float32), full[..., 1].astype(np.float32)
+
+    def to_dict(self) -> dict:
+        return {"u": self.u, "v": self.v, "rgb": self.rgb, "shape": np.array(self.shape)}
+
+    @classmethod
+    def from_dict(cls, d) -> PixelMap:
+        return cls(d["u"], d["v"], d["rgb"], tuple(int(x) for x in d["shape"]))
+
+
+def raycast_map(cam_t, pose_t, cam_r, pose_r, dsm=None, ground_z: float | None = None, step_px: int = 8) -> PixelMap:
+    """The "raycast" per-frame map (see the module doc): a ray per node of a step_px grid (plus the last row
+    and column), through the DSM (ground_or_plane_points: a ray that misses it meets the plane at ground_z),
+    projected into the RGB camera at its own pose. ValueError when no ray meets the DSM and ground_z is None."""
+    from levee_inspect.geometry.georef import ground_or_plane_points
+
+    if step_px < 1:
+        raise ValueError("step_px must be >= 1")
+    w, h = cam_t.width, cam_t.height
+    u = np.unique(np.r_[np.arange(0, w - 1, step_px, dtype=np.float64), w - 1.0])
+    v = np.unique(np.r_[np.arange(0, h - 1, step_px, dtype=np.float64), h - 1.0])
+    uu, vv = np.meshgrid(u, v)
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    pts = ground_or_plane_points(cam_t, pose_t, uv, dsm, ground_z)
+    q, _ = cam_r.project(pose_r.world_to_cam(pts))
+    return PixelMap(u, v, np.asarray(q, np.float64).reshape(len(v), len(u), 2), (h, w))

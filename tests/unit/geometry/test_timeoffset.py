@@ -145,3 +145,67 @@ def test_pose_homography_bends_with_relief_by_its_best_plane():
     e_low = np.linalg.norm(apply_h(H, c) - apply_h(H_low, c)) * g_ratio
     e_high = np.linalg.norm(apply_h(H, c) - apply_h(H_high, c)) * g_ratio
     assert e_low > 0.2 * gap and e_high > 0.2 * gap and e_low + e_high == pytest.approx(gap, rel=0.05)
+
+
+def _ray_rgb(cam_t, pt, cam_r, pr, dsm, uv):
+    from levee_inspect.geometry.georef import ground_points
+
+    q, _ = cam_r.project(pr.world_to_cam(ground_points(cam_t, pt, uv, dsm)))
+    return q
+
+
+def test_raycast_map_holds_the_relief_parallax_a_homography_cannot():
+    # the 3 m step of the test above (1.75 px of parallax between its sides): each side is mapped at its own
+    # height (the ray cast per node), where the best-plane homography, tilted between them, is up to 0.4 px off
+    from levee_inspect.geometry.alignment import apply_h
+    from levee_inspect.geometry.rasters import Raster
+    from levee_inspect.geometry.timeoffset import pose_homography, raycast_map
+
+    cam_t, cam_r, m_t, m_r = _rig()
+    z = np.zeros((800, 800), dtype=np.float32)
+    z[:, 400:] = 3.0
+    dsm = Raster(z, -200.0, 200.0, 0.5)
+    pt = CameraPose.from_pos(np.array([0.0, 0.36, 30.0]), 0.0, 0.0, 0.0, m_t)
+    pr = CameraPose.from_pos(np.array([0.0, 0.0, 30.0]), 0.0, 0.0, 0.0, m_r)
+    g_ratio = (14.96e-6 / 16e-3) / (17e-6 / 19e-3)
+    pm = raycast_map(cam_t, pt, cam_r, pr, dsm, step_px=8)
+    H = pose_homography(cam_t, pt, cam_r, pr, dsm)
+    # away from the step's own column (where a node cell straddles it), inside the frame and at its corners
+    uv = np.array([[0.0, 0.0], [639.0, 511.0], [100.0, 300.0], [500.0, 100.0], [200.0, 255.5], [450.0, 400.0]])
+    truth = _ray_rgb(cam_t, pt, cam_r, pr, dsm, uv)
+    e_map = np.linalg.norm(pm.at(uv) - truth, axis=1) * g_ratio
+    e_h = np.linalg.norm(apply_h(H, uv) - truth, axis=1) * g_ratio
+    assert e_map.max() < 0.02
+    assert e_h.max() > 0.3
+    # the dense map (for cv2.remap) is the same bilinear map, at every pixel, and scaled for a reduced RGB
+    mx, my = pm.dense()
+    assert mx.shape == (512, 640) and my.dtype == np.float32
+    k = np.array([[17, 33], [630, 505], [321, 7]])
+    assert np.abs(np.c_[mx[k[:, 1], k[:, 0]], my[k[:, 1], k[:, 0]]] - pm.at(k)).max() < 1e-3
+    mx2, _ = pm.dense(0.5)
+    assert np.allclose(mx2, 0.5 * mx, atol=1e-3)
+
+
+def test_raycast_map_between_nodes_on_smooth_relief_and_without_a_dsm():
+    # a 2 m high levee-like ridge (a Gaussian 8 m wide) seen from a 0.6 m baseline: between the 8 px nodes the
+    # bilinear map stays within 0.05 thermal px of a ray per pixel; without a DSM the map is the plane's
+    from levee_inspect.geometry.alignment import apply_h, ground_homography
+    from levee_inspect.geometry.rasters import Raster
+    from levee_inspect.geometry.timeoffset import raycast_map
+
+    cam_t, cam_r, m_t, m_r = _rig()
+    x = (np.arange(800) + 0.5) * 0.5 - 200.0
+    z = np.tile((2.0 * np.exp(-0.5 * (x / 4.0) ** 2)).astype(np.float32), (800, 1))
+    dsm = Raster(z, -200.0, 200.0, 0.5)
+    pt = CameraPose.from_pos(np.array([0.0, 0.6, 30.0]), 0.3, -0.2, 0.0, m_t)
+    pr = CameraPose.from_pos(np.array([0.0, 0.0, 30.0]), 0.0, 0.0, 0.0, m_r)
+    g_ratio = (14.96e-6 / 16e-3) / (17e-6 / 19e-3)
+    pm = raycast_map(cam_t, pt, cam_r, pr, dsm, step_px=8)
+    rng = np.random.default_rng(0)
+    uv = rng.uniform([0, 0], [639, 511], size=(200, 2))
+    e = np.linalg.norm(pm.at(uv) - _ray_rgb(cam_t, pt, cam_r, pr, dsm, uv), axis=1) * g_ratio
+    assert np.median(e) < 0.02 and e.max() < 0.05
+    flat = raycast_map(cam_t, pt, cam_r, pr, None, ground_z=0.0, step_px=16)
+    assert np.abs(flat.at(uv) - apply_h(ground_homography(cam_t, pt, cam_r, pr, 0.0), uv)).max() < 0.05
+    with pytest.raises(ValueError):
+        raycast_map(cam_t, pt, cam_r, pr, None)
