@@ -11,7 +11,7 @@ extrinsics:
   ratio: 0.9
   slope_deg: 5.0          # eq. 2 tolerance
   n_pairs: 4              # paper 4.1: four pairs pooled
-  boresight: false        # fit the thermal boresight too; only align.time_offset: pose needs it (docs/registration.md)
+  boresight: false        # fit the thermal boresight too; only align.time_offset: pose | raycast need it (docs/registration.md)
 enhance:
   method: percentile      # eq. 3 with robust limits
   polarity: auto          # the polarity stage decides per flight (cold: summer flood, invert so cold is bright)

@@ -7,7 +7,8 @@ Outputs per frame: rgb.jpg (the RGB crop), lidar.npz with the LiDAR view rank us
 paper's "ortho" point-cloud image (rasters seen through the RGB camera at the pixels the
 thermal frame maps to, i.e. cropped like the RGB); "direct" projects the LiDAR rasters straight
 through the thermal pose (direct_too stores both). align.json: the GSD, the shift and the
-homography used."""
+homography used; in raycast mode also pixel_map.npz, the per-frame ray-cast map the RGB crop and the LiDAR
+view were resampled through (H_i is then its best homography, for the ortho stage's views)."""
 
 from __future__ import annotations
 
@@ -27,11 +28,14 @@ from levee_inspect.pipeline import FrameStage
 
 
 class AlignConfig(StageConfig):
-    time_offset: Literal["pos", "eq4", "none", "pose"] = Field(
+    time_offset: Literal["pos", "eq4", "none", "pose", "raycast"] = Field(
         "pos", description="eq. 4 of the paper, POS velocity, or off (a shift of the calibrated H); pose: each "
                            "frame's own thermal and RGB poses with the calibrated boresight, through the DSM "
                            "(geometry.timeoffset.pose_homography; the attitude change over delta_t included; needs "
-                           "extrinsics.boresight: true)")
+                           "extrinsics.boresight: true); raycast: the same poses, a ray per node of a "
+                           "raycast_step_px grid through the DSM, no plane (geometry.timeoffset.raycast_map: the "
+                           "relief parallax of long baselines, e.g. NUC-delayed frames, included)")
+    raycast_step_px: int = Field(8, ge=2, le=64, description="raycast: thermal px between the map's nodes")
     lidar_view: Literal["ortho", "direct"] = Field("ortho", description="which LiDAR image rank uses")
     direct_too: bool = Field(False, description="also render the direct projection (for comparison)")
     rgb_jpeg_quality: int = Field(90, ge=50, le=100)
@@ -44,8 +48,8 @@ class AlignConfig(StageConfig):
         # (and torch) into align's cache key
         off = [sid for sid, c in stages.items()
                if type(c).__name__ == "ExtrinsicsConfig" and not getattr(c, "boresight", True)]
-        if self.time_offset == "pose" and off:
-            return ("time_offset", f"pose needs {off[0]}.boresight: true (the boresight fit it uses is off)",
+        if self.time_offset in ("pose", "raycast") and off:
+            return ("time_offset", f"{self.time_offset} needs {off[0]}.boresight: true (the boresight fit it uses is off)",
                     f"add --set {off[0]}.boresight=true, or set it in the config file")
         return None
 
@@ -68,7 +72,7 @@ class Align(FrameStage):
         from levee_inspect.geometry.camera import CameraModel
         from levee_inspect.geometry.georef import ground_points
         from levee_inspect.geometry.pose import CameraPose, Mounting
-        from levee_inspect.geometry.timeoffset import pose_homography, with_boresight
+        from levee_inspect.geometry.timeoffset import pose_homography, raycast_map, with_boresight
         from levee_inspect.io.rgb import read_rgb_near_gsd
 
         row = ingest_art.read_frame_table(inputs["frames"])[frame_id]
@@ -88,28 +92,39 @@ class Align(FrameStage):
         boresight = ext.get("thermal_boresight_deg")
         # pose needs the boresight the extrinsics stage fits (extrinsics.boresight, checked with the config);
         # without it (a rig file's H, no measured pair) the POS shift
-        frame_model = "pos (no calibrated boresight)" if mode == "pose" and boresight is None else mode
-        # the shift of the shift modes (recorded in pose mode too: the compensation eq. 4 would apply)
-        shift = time_offset_shift_px("pos" if mode == "pose" else mode, row["delta_t_s"], ext["delta_t_std_s"],
+        posed = mode in ("pose", "raycast")
+        frame_model = "pos (no calibrated boresight)" if posed and boresight is None else mode
+        # the shift of the shift modes (recorded in pose modes too: the compensation eq. 4 would apply)
+        shift = time_offset_shift_px("pos" if posed else mode, row["delta_t_s"], ext["delta_t_std_s"],
                                      row["speed_mps"], row["yaw_deg"], row["velocity_w"], row["R_wc"], gsd)
         has_rgb = row["rgb_path"] is not None
         view = self.config.lidar_view
         red = 1
+        pmap = None
         if has_rgb:
             H_i = None
-            if frame_model == "pose":
+            if frame_model in ("pose", "raycast"):
                 pose_b = with_boresight(pose_t, Mounting.from_dict(info["thermal_mount"]), boresight)
+                gz = float(g[2]) if np.isfinite(g).all() else None
                 try:
-                    H_i = pose_homography(cam_t, pose_b, cam_r, pose_r, dsm,
-                                          ground_z=float(g[2]) if np.isfinite(g).all() else None)
+                    # the homography is kept in raycast mode too: the ortho stage's views need one
+                    H_i = pose_homography(cam_t, pose_b, cam_r, pose_r, dsm, ground_z=gz)
+                    if frame_model == "raycast":
+                        pmap = raycast_map(cam_t, pose_b, cam_r, pose_r, dsm, ground_z=gz,
+                                           step_px=self.config.raycast_step_px)
                 except ValueError:  # no ray meets the DSM: the shifted calibration instead
                     frame_model = "pos (no DSM under the frame)"
             if H_i is None:
                 H_i = frame_homography(extrinsics_art.thermal_to_rgb_h(ext), shift)  # thermal px -> full-res RGB px
             bgr, red, _f = read_rgb_near_gsd(row["rgb_path"], info["thermal_cam"], info["rgb_cam"])
-            M = scale_h(1.0 / red) @ H_i
-            crop = cv2.warpPerspective(bgr, M, (cam_t.width, cam_t.height),
-                                       flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT)
+            if pmap is not None:
+                mx, my = pmap.dense(1.0 / red)
+                crop = cv2.remap(bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+                align_art.write_pixel_map(out_dir, pmap)
+            else:
+                M = scale_h(1.0 / red) @ H_i
+                crop = cv2.warpPerspective(bgr, M, (cam_t.width, cam_t.height),
+                                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT)
             align_art.write_rgb_crop(out_dir, crop, self.config.rgb_jpeg_quality)
         else:
             # a thermal-only payload: no RGB crop, and the LiDAR seen through the thermal pose
@@ -118,8 +133,11 @@ class Align(FrameStage):
         vv, uu = np.mgrid[0:cam_t.height:k, 0:cam_t.width:k]
         sub = vv.shape
         uv_t = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64) + (k - 1) / 2.0
-        q = np.c_[uv_t, np.ones(len(uv_t))] @ H_i.T
-        uv_r = q[:, :2] / q[:, 2:3]
+        if pmap is not None:
+            uv_r = pmap.at(uv_t)
+        else:
+            q = np.c_[uv_t, np.ones(len(uv_t))] @ H_i.T
+            uv_r = q[:, :2] / q[:, 2:3]
         want = {"intensity": rasters["intensity"], "void": rasters["void"]}
         shp = (cam_t.height, cam_t.width)
 
@@ -137,7 +155,7 @@ class Align(FrameStage):
         inten8 = align_art.upsample_cells(out["intensity8_cells"], k, shp)
         void = align_art.upsample_cells(out["void_cells"], k, shp) > 0.5
         meta = {"gsd_m": gsd, "agl_m": agl, "shift_px": [float(shift[0]), float(shift[1])],
-                "H_i": H_i.tolist(), "frame_model": frame_model, "rgb_reduce": red, "rgb": has_rgb, "void_fraction": float(void.mean()),
+                "H_i": H_i.tolist(), "frame_model": frame_model, "pixel_map": pmap is not None, "rgb_reduce": red, "rgb": has_rgb, "void_fraction": float(void.mean()),
                 "lidar_coverage": float(np.isfinite(inten8).mean()),
                 # lidar | dem | flat: without LiDAR the rank stage uses the thermal evidence alone
                 "surface": lidar_art.read_grid(inputs["lidar"]).get("surface", "lidar")}

@@ -39,7 +39,6 @@ class Locate(FlightStage):
     inputs = ("ranked", "frames", "dilated", "aligned", "lidar")
 
     def run(self, inputs, out_dir: Path, ctx):
-        from levee_inspect.geometry.alignment import apply_h
         from levee_inspect.geometry.areas import aggregate, dry_share, merge_detections, region_outline_px
         from levee_inspect.geometry.camera import CameraModel
         from levee_inspect.geometry.georef import ground_points, to_wgs84
@@ -63,9 +62,8 @@ class Locate(FlightStage):
             pts_px = np.vstack([np.asarray(ev["centroid_px"])[None, :], outline])
             row = rows[fid]
             if self.config.through == "rgb" and row["rgb_path"] is not None:
-                H_i = np.asarray(align_art.read_align_meta(ali.frames[fid])["H_i"])
                 pose = CameraPose(np.asarray(row["rgb_center_w"]), np.asarray(row["rgb_R_wc"]))
-                world = ground_points(cam_r, pose, apply_h(H_i, pts_px), dsm)
+                world = ground_points(cam_r, pose, align_art.map_to_rgb(ali.frames[fid], pts_px), dsm)
             else:
                 pose = CameraPose(np.asarray(row["center_w"]), np.asarray(row["R_wc"]))
                 world = ground_points(cam_t, pose, pts_px, dsm)

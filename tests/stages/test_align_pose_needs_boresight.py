@@ -38,3 +38,12 @@ def test_pose_without_the_boresight_fit_names_both_keys_and_the_origin(tmp_path)
 def test_pose_with_the_boresight_fit_resolves():
     cfg = _resolve(sets=["align.time_offset=pose", "extrinsics.boresight=true"])
     assert cfg.stages["align"].time_offset == "pose" and cfg.stages["extrinsics"].boresight is True
+
+
+def test_raycast_needs_the_boresight_fit_too_and_the_preset_resolves():
+    with pytest.raises(ConfigError) as e:
+        _resolve(sets=["align.time_offset=raycast"])
+    assert "raycast needs extrinsics.boresight: true" in e.value.one_line()
+    cfg = _resolve(files=[REPO / "configs" / "raycast.yaml"])
+    assert cfg.stages["align"].time_offset == "raycast" and cfg.stages["extrinsics"].boresight is True
+    assert cfg.stages["extrinsics"].n_pairs == 8 and cfg.stages["align"].raycast_step_px == 8

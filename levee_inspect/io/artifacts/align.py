@@ -8,7 +8,9 @@
   view rank does not use. `read_lidar_view` upsamples them to (H, W);
 - align.json: gsd_m, agl_m, shift_px (eq. 4), H_i (thermal px -> full-res RGB px of this
   frame; identity without RGB), rgb_reduce, rgb (False: no RGB camera), void_fraction, lidar_coverage, surface (lidar | dem | flat: where the
-  ground heights came from; without LiDAR the view has no intensity)."""
+  ground heights came from; without LiDAR the view has no intensity), pixel_map (bool);
+- pixel_map.npz (align.time_offset: raycast only): the frame's thermal px -> full-res RGB px map on a grid of
+  nodes (geometry.timeoffset.PixelMap); `map_to_rgb` applies it, or H_i where there is none."""
 
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import numpy as np
 from levee_inspect.io.artifacts import entry_dir, read_json, write_json
 
 RGB = "rgb.jpg"
+PIXEL_MAP = "pixel_map.npz"
 LIDAR_VIEW = "lidar.npz"
 META = "align.json"
 
@@ -75,3 +78,30 @@ def upsample_cells(cells: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndar
     rows, cols = cells.shape
     return cv2.resize(cells.astype(np.float32), (cols * k, rows * k), interpolation=cv2.INTER_NEAREST)[
         : shape[0], : shape[1]]
+
+
+def write_pixel_map(out_dir: Path, pmap) -> None:
+    np.savez(Path(out_dir) / PIXEL_MAP, **pmap.to_dict())
+
+
+def read_pixel_map(handle):
+    """The frame's geometry.timeoffset.PixelMap, or None (a homography-only mode)."""
+    from levee_inspect.geometry.timeoffset import PixelMap
+
+    p = entry_dir(handle) / PIXEL_MAP
+    if not p.is_file():
+        return None
+    with np.load(p) as d:
+        return PixelMap.from_dict(d)
+
+
+def map_to_rgb(handle, pts_px: np.ndarray) -> np.ndarray:
+    """(N, 2) thermal px -> (N, 2) full-res RGB px of this frame: its pixel map where align stored one,
+    else its H_i."""
+    pts = np.asarray(pts_px, dtype=np.float64).reshape(-1, 2)
+    pmap = read_pixel_map(handle)
+    if pmap is not None:
+        return pmap.at(pts)
+    H = np.asarray(read_align_meta(handle)["H_i"], dtype=np.float64)
+    q = np.c_[pts, np.ones(len(pts))] @ H.T
+    return q[:, :2] / q[:, 2:3]
