@@ -7,7 +7,8 @@ ingest, lidar and extrinsics). For every thermal frame the true thermal->RGB pix
 from the truth (true exposure-time pose of the thermal camera with its TRUE boresight, truth/frames.csv;
 the RGB pose at its trigger; the truth DSM, a ray cast per pixel, no plane) and compared with the
 pipeline's map H_i for each time-offset mode (none / eq4 / pos: the calibrated H shifted; pose: each
-frame's own POS poses with the calibrated boresight, when extrinsics.json has one). Errors are in thermal
+frame's own POS poses with the calibrated boresight, when extrinsics.json has one, fitted as a homography
+through the DSM; raycast: the same poses, a ray per node of a grid through the DSM, bilinear between nodes). Errors are in thermal
 pixels, at the frame centre and as the mean of the four corners, separately for NUC-delayed and normal
 frames.
 
@@ -45,9 +46,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cache-dir", default=None)
     ap.add_argument("--scene", default=None, help="the scene YAML the flight was simulated from: the truth then "
                                                   "uses the true RGB pose (rebuilt by the simulator, read only)")
+    ap.add_argument("--raycast-step", type=int, default=8, help="node spacing of the raycast mode's map (thermal px; "
+                                                                  "align.raycast_step_px)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    res = evaluate(Path(a.run_dir), Path(a.flight_dir), a.cache_dir, a.scene)
+    res = evaluate(Path(a.run_dir), Path(a.flight_dir), a.cache_dir, a.scene, a.raycast_step)
     if not a.json:
         print(f"truth RGB pose: {res['truth_rgb_pose']}")
         def errs(r):
@@ -110,7 +113,8 @@ def true_rgb_poses(scene_path: str, truth_rows: list[dict], rgb_mount) -> dict:
     return out
 
 
-def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scene: str | None = None) -> dict:
+def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scene: str | None = None,
+             raycast_step: int = 8) -> dict:
     from levee_inspect.geometry.alignment import (
         apply_h,
         frame_homography,
@@ -121,7 +125,7 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scen
     from levee_inspect.geometry.georef import ground_points
     from levee_inspect.geometry.pose import CameraPose, Mounting
     from levee_inspect.geometry.rasters import Raster
-    from levee_inspect.geometry.timeoffset import pose_homography, with_boresight
+    from levee_inspect.geometry.timeoffset import pose_homography, raycast_map, with_boresight
     from levee_inspect.io.artifacts.lidar import read_rasters
 
     rec = json.loads((run_dir / "run.json").read_text())
@@ -154,7 +158,7 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scen
     pts = np.array([[cam_t.cx, cam_t.cy], [0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], dtype=float)
     g_ratio = (cam_r.pixel_size_m / cam_r.focal_m) / (cam_t.pixel_size_m / cam_t.focal_m)
     H_cal = np.asarray(ext["H_thermal_to_rgb"])
-    names = ("none", "eq4", "pos") + (("pose",) if boresight is not None else ())
+    names = ("none", "eq4", "pos") + (("pose", "raycast") if boresight is not None else ())
     per = {m: {"nuc_c": [], "nor_c": [], "nuc_k": [], "nor_k": []} for m in names + ("floor", "relief")}
     lid = {"ortho": [], "direct": []}
     rel_rot, truth_diff = [], []
@@ -194,6 +198,11 @@ def evaluate(run_dir: Path, flight_dir: Path, cache_dir: str | None = None, scen
         lid["ortho"].append(float(np.linalg.norm(g_ortho[:, :2] - gp[:, :2], axis=1).mean() / gsd))
         lid["direct"].append(float(np.linalg.norm(g_direct[:, :2] - gp[:, :2], axis=1).mean() / gsd))
         for mode in names:
+            if mode == "raycast":
+                pmap = raycast_map(cam_t, with_boresight(pose_nom, nominal, boresight), cam_r, pose_r_pos, pipe_dsm,
+                                   step_px=raycast_step)
+                add(mode, nuc, err(pmap.at(pts)))
+                continue
             if mode == "pose":
                 Hi = pose_homography(cam_t, with_boresight(pose_nom, nominal, boresight), cam_r, pose_r_pos, pipe_dsm)
             else:
