@@ -50,7 +50,7 @@ class ExtrinsicsConfig(StageConfig):
     use_rig_extrinsics: bool = Field(False, description="skip matching, use the rig file's H and delta_t_std")
     boresight: bool = Field(False, description="also fit the thermal boresight to the pairs through their own "
                                                "poses (fit_boresight: least squares, a ray cast per point and "
-                                               "iteration); only align.time_offset: pose uses it, and needs it")
+                                               "iteration); only align.time_offset: pose and raycast use it, and need it")
     dense_min_corr: float = Field(0.25, ge=-1, le=1, description="dense: channel correlation a correction needs "
                                                                  "(measured on train pairs)")
     dense_min_gain: float = Field(0.01, ge=0, le=1, description="dense: correlation gain over the prior it needs")
