@@ -31,3 +31,7 @@ training:
   eval_every: 10
   checkpoint_minutes: 4
   max_minutes: 88
+# Decision rule, written down before the leg ended (2026-12-25 14:20 UTC): its best.pt becomes the default
+# weights if, on the 400 validation frames (seed 1), its IoU is above dnanet_sim_v2_deep.pt's and its overlap Pd
+# is no more than 1 point below; otherwise it ships opt-in. The test frames (seed 2) and the held-out flights
+# d17-d20 are reported, never chosen on.
