@@ -10,7 +10,7 @@ LI     := $(VENV)/bin/levee-inspect
 STAMP  := $(VENV)/.installed
 PYTEST_ARGS ?= -m "not slow"
 
-.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-dnanet-long train-dnanet-deep train-dnanet-deep-long train-dnanet-deep-fine train-superpoint
+.PHONY: install install-dji install-xfeat test test-all demo lint bench bench-train clean sample train-dnanet train-dnanet-fine train-dnanet-thin train-dnanet-objects train-dnanet-long train-dnanet-deep train-dnanet-deep-long train-dnanet-deep-fine train-dnanet-deep-wd train-superpoint
 
 install: $(STAMP)
 
@@ -73,14 +73,14 @@ sample: install
 SIMDATA ?= $(HOME)/.cache/levee_inspect/simdata_v2
 # $(call simset,DIR,N,SEED,SPLIT): N frames of SEED into $(SIMDATA)/DIR, all of them listed in split/SPLIT.txt
 define simset
-$(LI) synth-dataset --out $(SIMDATA)/$(1) --n $(2) --no-pairs --seed $(3)
+$(LI) synth-dataset --out $(SIMDATA)/$(1) --n $(2) --no-pairs --seed $(3) $(5)
 cat $(SIMDATA)/$(1)/split/train.txt $(SIMDATA)/$(1)/split/test.txt | sort > $(SIMDATA)/$(1)/split/$(4).txt
 endef
 
-# $(call simleg,DATA,NAME): train configs/train/NAME.yaml on $(SIMDATA)/DATA (all of it), choose on $(SIMDATA)/val,
-# copy the chosen checkpoint to levee_inspect/models/weights/NAME.pt
+# $(call simleg,DATA,NAME[,VAL]): train configs/train/NAME.yaml on $(SIMDATA)/DATA (all of it), choose on
+# $(SIMDATA)/VAL (default val), copy the chosen checkpoint to levee_inspect/models/weights/NAME.pt
 define simleg
-$(LI) train --data $(SIMDATA)/$(1) --split split/all.txt --val-data $(SIMDATA)/val \
+$(LI) train --data $(SIMDATA)/$(1) --split split/all.txt --val-data $(SIMDATA)/$(or $(3),val) \
     -c configs/train/$(2).yaml --out runs/$(2) --no-progress
 cp runs/$(2)/best.pt levee_inspect/models/weights/$(2).pt
 endef
@@ -129,6 +129,14 @@ train-dnanet-deep-long: install
 
 train-dnanet-deep-fine: install
 	$(call simleg,train2400,dnanet_sim_v2_deep_fine)
+
+# the deep weights trained on for 20,000 frames more as the control leg above, on the same 2400 frames plus 600
+# hazard-free winter frames (synth-dataset --winter-decoys), chosen on 400 validation frames of seed 1
+# -> dnanet_sim_v2_deep_wd.pt (opt-in; docs/dnanet.md). Needs dnanet_sim_v2_deep.pt (shipped, or make train-dnanet-deep).
+train-dnanet-deep-wd: install
+	$(call simset,train_wd,2400,0,all,--winter-decoys 600)
+	$(call simset,val400,400,1,val)
+	$(call simleg,train_wd,dnanet_sim_v2_deep_wd,val400)
 
 train-superpoint: install
 	$(LI) train-superpoint -c configs/train/superpoint.yaml --out runs/superpoint

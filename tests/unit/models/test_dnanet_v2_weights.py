@@ -137,3 +137,38 @@ def test_deep_fine_weights_carry_the_fine_head_at_input_scale_half_and_segment_h
     assert fine["iou"] >= 0.65 and fine["pd_overlap50"] >= 0.8, fine
     assert fine["pd"] >= deep["pd"], (fine, deep)  # finer masks: centroids within 3 px more often (test split 61 vs 57 %)
     assert _square_iou(DEEP_FINE, 240, 180) >= 0.8
+
+
+DEEP_WD = default_weights_path().with_name("dnanet_sim_v2_deep_wd.pt")
+
+
+@pytest.mark.skipif(not (DEEP_WD.is_file() and DEEP.is_file()), reason="dnanet_sim_v2_deep_wd.pt not shipped")
+def test_deep_wd_weights_leave_extended_warm_terrain_of_heldout_winter_frames_alone(heldout, tmp_path):
+    """The opt-in weights trained with hazard-free winter frames (docs/dnanet.md, "With hazard-free winter
+    frames"): the deep weights' arch and init; on 10 winter_decoys frames of the held-out seed 2 they mark a
+    small fraction of the pixels the deep weights mark outside every target (measured: 203 against 29,500),
+    and they still segment the mixed held-out frames."""
+    from levee_inspect.models.infer import SegmentRunner
+    from levee_inspect.models.weights_io import load_checkpoint
+    from levee_inspect.synth.dataset import write_dataset
+    from levee_inspect.training.seg_data import SegDataset
+
+    ck = load_checkpoint(DEEP_WD)
+    assert ck["arch"] == load_checkpoint(DEEP)["arch"] and ck["normalisation"]["input_scale"] == 0.25
+    assert ck["train_config"]["init_weights"]["path"].endswith("dnanet_sim_v2_deep.pt")
+    write_dataset(tmp_path, n=1, seed=2, pairs=False, winter_decoys=10)
+    ids = sorted(p.stem for p in (tmp_path / "images").glob("*.tif"))[1:]
+    (tmp_path / "split" / "decoys.txt").write_text("\n".join(ids) + "\n")
+    ds = SegDataset(tmp_path, "split/decoys.txt", role="test")
+    false_px = {}
+    for w in (DEEP, DEEP_WD):
+        runner = SegmentRunner(w, threads=1, bf16=False)
+        n = 0
+        for i in range(len(ds)):
+            img, mask = ds.load(i)
+            ign = ds.load_ignore(i, mask.shape)
+            n += int((runner.predict([img])[0] > 0.5)[~mask & ~(ign if ign is not None else False)].sum())
+        false_px[w.name] = n
+    assert false_px[DEEP_WD.name] < 0.25 * false_px[DEEP.name], false_px
+    wd = _iou(DEEP_WD, heldout)
+    assert wd["iou"] >= 0.65 and wd["pd_overlap50"] >= 0.8, wd
