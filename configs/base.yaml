@@ -18,7 +18,7 @@ enhance:
   low_pct: 0.5
   high_pct: 99.5
 segment:
-  weights: dnanet_sim_v2_deep.pt   # simulator v2, 5 levels, object-balanced loss (docs/dnanet.md); v1: -c configs/dnanet_v1.yaml
+  weights: dnanet_sim_v2_deep_wd.pt   # simulator v2, 5 levels, trained with hazard-free winter frames, chosen on the validation flights (docs/dnanet.md); before 2026-12-25: dnanet_sim_v2_deep.pt; v1: -c configs/dnanet_v1.yaml
   threshold: 0.5
 align:
   time_offset: pos        # eq. 4 with the POS velocity vector

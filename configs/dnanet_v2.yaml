@@ -2,7 +2,8 @@
 # configs/scenes/dev_v2_*.yaml (issue 14; docs/dnanet.md). Since 2026-12-21 these are the defaults
 # (configs/base.yaml and the code), so layering this file changes nothing; it stays for the commands and
 # docs that name it. The old defaults: configs/dnanet_v1.yaml; the weights of the default before 2026-12-21
-# 23:30 UTC: --set segment.weights=dnanet_sim_v2_objects.pt.
+# 23:30 UTC: --set segment.weights=dnanet_sim_v2_objects.pt; before 2026-12-25 16:00 UTC (chosen then on the
+# validation flights val1-val4): --set segment.weights=dnanet_sim_v2_deep.pt.
 # - the v2 masks cover a seep out to its wet margin: the thermal evidence reads the region's core (10th
 #   percentile for cold water, 90th for warm), not its mean;
 # - the ring around a mask lies on the ground outside the object, so a region the LiDAR resolves that is not
@@ -11,7 +12,7 @@
 # - winter (polarity warm): measured against the frozen ground (the frames' median), not each frame's 90th
 #   percentile, which warm ditch water fills.
 segment:
-  weights: dnanet_sim_v2_deep.pt
+  weights: dnanet_sim_v2_deep_wd.pt
 rank:
   core_pct: 10
   dry_ratio: 0.85

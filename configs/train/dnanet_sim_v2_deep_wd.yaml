@@ -35,3 +35,5 @@ training:
 # weights if, on the 400 validation frames (seed 1), its IoU is above dnanet_sim_v2_deep.pt's and its overlap Pd
 # is no more than 1 point below; otherwise it ships opt-in. The test frames (seed 2) and the held-out flights
 # d17-d20 are reported, never chosen on.
+# Outcome: 76.4 % against 76.9 %, so opt-in by this rule. Then the validation flights val1-val4 and their rule
+# (docs/dnanet.md), written before any weights ran on them, chose these weights: the default since 2026-12-25.

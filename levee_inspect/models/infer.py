@@ -14,7 +14,7 @@ forward_probs(model, images same-size uint8 list, norm, bf16=False) -> list of (
 fuse_conv_bn(model) -> the same DNA-Net with every eval-mode BatchNorm folded into the
     convolution before it (the runner's model; outputs equal to ~1e-7 in fp32)
 cpu_supports_bf16() -> bool
-default_weights_path() -> Path of the default levee_inspect/models/weights/dnanet_sim_v2_deep.pt (the segment stage's)
+default_weights_path() -> Path of the default levee_inspect/models/weights/dnanet_sim_v2_deep_wd.pt (the segment stage's)
 
 Optimisations (measured in benchmarks/bench_dnanet.py): BatchNorm folded into the convolutions
 (one op instead of two per conv-BN pair, and no BatchNorm under bf16 autocast), channels_last
@@ -53,7 +53,7 @@ def fuse_conv_bn(model):
 def default_weights_path() -> Path:
     from levee_inspect.paths import WEIGHTS_DIR
 
-    return WEIGHTS_DIR / "dnanet_sim_v2_deep.pt"
+    return WEIGHTS_DIR / "dnanet_sim_v2_deep_wd.pt"
 
 
 def cpu_supports_bf16() -> bool:

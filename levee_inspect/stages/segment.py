@@ -18,7 +18,7 @@ from levee_inspect.pipeline import FrameStage
 
 
 class SegmentConfig(StageConfig):
-    weights: str = Field("dnanet_sim_v2_deep.pt", description="checkpoint: a file name in levee_inspect/models/weights/ or a path")
+    weights: str = Field("dnanet_sim_v2_deep_wd.pt", description="checkpoint: a file name in levee_inspect/models/weights/ or a path")
     threshold: float = Field(0.5, gt=0, lt=1, description="probability above which a pixel is cold-region")
     min_area_px: int = Field(4, ge=1, description="regions smaller than this are dropped as noise")
     bf16: Literal["auto", "on", "off"] = Field("auto", description="bf16 autocast (auto: when the CPU has it)")

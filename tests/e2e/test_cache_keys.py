@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep.pt"
+WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep_wd.pt"
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +121,7 @@ def test_library_shared_by_several_stages(scratch):
 def test_weight_file(scratch):
     import torch
 
-    w = scratch["code"] / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep.pt"
+    w = scratch["code"] / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep_wd.pt"
     old = w.read_bytes()
     ckpt = torch.load(w, map_location="cpu", weights_only=True)
     ckpt.setdefault("metrics", {})["note"] = "re-saved: same tensors"
@@ -129,7 +129,7 @@ def test_weight_file(scratch):
     try:
         misses = _own_misses(_status(scratch))
         assert set(misses) == {"segment"}, misses
-        assert "weights dnanet_sim_v2_deep.pt changed" in misses["segment"]
+        assert "weights dnanet_sim_v2_deep_wd.pt changed" in misses["segment"]
         rec = _run(scratch, "weights")
         assert rec["stages"]["segment"]["cache"] == "miss"
         assert rec["stages"]["segment"]["frames_computed"] == rec["stages"]["segment"]["frames_total"]

@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[2]
-WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep.pt"
+WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep_wd.pt"
 
 # the tiny e2e scene (tests/e2e/tiny_scene.yaml, seed 11) flown as an M3T: 20 m (thermal GSD 2.6 cm, the
 # shipped DNA-Net's), RGB at 0.35 of the 12 MP wide camera, a small factory thermal/wide misalignment,

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep.pt"
+WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep_wd.pt"
 
 
 def li(*args, check=True):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep.pt"
+WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep_wd.pt"
 
 
 def li(*args):

@@ -19,7 +19,7 @@ SCENE = DATA / "tiny_scene.yaml"
 NOSEG_PIPE = DATA / "noseg.yaml"
 NOSEG_CFG = DATA / "noseg_config.yaml"
 BASE_CFG = REPO / "configs" / "base.yaml"
-WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep.pt"
+WEIGHTS = REPO / "levee_inspect" / "models" / "weights" / "dnanet_sim_v2_deep_wd.pt"
 SHARED = REPO / ".." / "shared" / "datasets"
 
 

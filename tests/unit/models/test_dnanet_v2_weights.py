@@ -88,13 +88,12 @@ def _square_iou(weights, side: int, grey: int) -> float:
 
 
 @pytest.mark.skipif(not (DEEP.is_file() and OBJECTS.is_file()), reason="dnanet_sim_v2_deep.pt not shipped")
-def test_deep_weights_are_the_default_five_levels_and_segment_large_objects_whole(heldout):
-    """The default since 2026-12-21 (docs/dnanet.md, "Five levels"): grown from the objects weights by
-    training.init_partial; its fifth level is for large objects of moderate contrast, whose interior the
+def test_deep_weights_have_five_levels_and_segment_large_objects_whole(heldout):
+    """The default from 2026-12-21 to 2026-12-25 (docs/dnanet.md, "Five levels"): grown from the objects weights
+    by training.init_partial; its fifth level is for large objects of moderate contrast, whose interior the
     4-level weights lose (benchmarks/probe_dnanet_extent.py)."""
     from levee_inspect.models.weights_io import load_checkpoint
 
-    assert default_weights_path() == DEEP
     ck = load_checkpoint(DEEP)
     assert ck["arch"]["nb_filter"] == [8, 16, 32, 64, 128] and ck["normalisation"]["input_scale"] == 0.25
     init = ck["train_config"]["init_weights"]
@@ -143,8 +142,9 @@ DEEP_WD = default_weights_path().with_name("dnanet_sim_v2_deep_wd.pt")
 
 
 @pytest.mark.skipif(not (DEEP_WD.is_file() and DEEP.is_file()), reason="dnanet_sim_v2_deep_wd.pt not shipped")
-def test_deep_wd_weights_leave_extended_warm_terrain_of_heldout_winter_frames_alone(heldout, tmp_path):
-    """The opt-in weights trained with hazard-free winter frames (docs/dnanet.md, "With hazard-free winter
+def test_deep_wd_weights_are_the_default_and_leave_extended_warm_terrain_of_heldout_winter_frames_alone(
+        heldout, tmp_path):
+    """The default since 2026-12-25, chosen on the validation flights (docs/dnanet.md, "With hazard-free winter
     frames"): the deep weights' arch and init; on 10 winter_decoys frames of the held-out seed 2 they mark a
     small fraction of the pixels the deep weights mark outside every target (measured: 203 against 29,500),
     and they still segment the mixed held-out frames."""
@@ -153,6 +153,7 @@ def test_deep_wd_weights_leave_extended_warm_terrain_of_heldout_winter_frames_al
     from levee_inspect.synth.dataset import write_dataset
     from levee_inspect.training.seg_data import SegDataset
 
+    assert default_weights_path() == DEEP_WD
     ck = load_checkpoint(DEEP_WD)
     assert ck["arch"] == load_checkpoint(DEEP)["arch"] and ck["normalisation"]["input_scale"] == 0.25
     assert ck["train_config"]["init_weights"]["path"].endswith("dnanet_sim_v2_deep.pt")
