@@ -52,6 +52,7 @@ class Locate(FlightStage):
         dsm = lidar_art.read_rasters(inputs["lidar"])["dsm_m"]
         dil, ali = inputs["dilated"], inputs["aligned"]
         masks_cache: dict[str, list] = {}
+        mappers: dict[str, object] = {}  # thermal px -> RGB px, one per frame (align's pixel map or H_i)
         def place(ev):
             """The region on the ground (a detection dict), or None where its centre misses the DSM."""
             fid = ev["frame"]
@@ -63,7 +64,9 @@ class Locate(FlightStage):
             row = rows[fid]
             if self.config.through == "rgb" and row["rgb_path"] is not None:
                 pose = CameraPose(np.asarray(row["rgb_center_w"]), np.asarray(row["rgb_R_wc"]))
-                world = ground_points(cam_r, pose, align_art.map_to_rgb(ali.frames[fid], pts_px), dsm)
+                if fid not in mappers:
+                    mappers[fid] = align_art.rgb_mapper(ali.frames[fid])
+                world = ground_points(cam_r, pose, mappers[fid](pts_px), dsm)
             else:
                 pose = CameraPose(np.asarray(row["center_w"]), np.asarray(row["R_wc"]))
                 world = ground_points(cam_t, pose, pts_px, dsm)

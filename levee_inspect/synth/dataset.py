@@ -77,11 +77,16 @@ def sample_scene(rng: np.random.Generator, seed: int, sim_version: int = 2,
     cfg = SceneConfig(seed=seed, season=season, time_of_day=tod, strip_length_m=PATCH_LEN_M, n_hazards=n_h,
                       n_decoys=n_d, decoy_mix=dmix, hazard_mix=hmix, heading_deg=float(rng.uniform(0, 360)),
                       netd_mk=float(rng.uniform(35, 70)), sim_version=sim_version)
-    view = {"alt_m": float(rng.uniform(20.0, 50.0)), "a_m": float(rng.uniform(22.0, PATCH_LEN_M - 22.0)),
-            "d_m": float(rng.uniform(-40.0, -8.0)), "yaw_off_deg": float(rng.choice([0.0, 180.0]) + rng.normal(0, 6.0)),
+    return cfg, _view(rng, (20.0, 50.0), (-40.0, -8.0))
+
+
+def _view(rng: np.random.Generator, alt_m: tuple[float, float], d_m: tuple[float, float]) -> dict:
+    """The camera's view of one sample: altitude and across-levee offset from the given ranges, the rest as
+    every profile draws it (the draws keep their order: a profile's frames do not move with this helper)."""
+    return {"alt_m": float(rng.uniform(*alt_m)), "a_m": float(rng.uniform(22.0, PATCH_LEN_M - 22.0)),
+            "d_m": float(rng.uniform(*d_m)), "yaw_off_deg": float(rng.choice([0.0, 180.0]) + rng.normal(0, 6.0)),
             "roll_deg": float(rng.normal(0, 1.0)), "pitch_deg": float(rng.normal(0, 1.0)),
             "speed_mps": float(rng.uniform(2.0, 5.0))}
-    return cfg, view
 
 
 def _winter_decoys_scene(rng: np.random.Generator, seed: int, sim_version: int) -> tuple[SceneConfig, dict]:
@@ -93,11 +98,7 @@ def _winter_decoys_scene(rng: np.random.Generator, seed: int, sim_version: int) 
                       n_decoys=int(rng.integers(6, 13)), decoy_mix=dmix, heading_deg=float(rng.uniform(0, 360)),
                       netd_mk=float(rng.uniform(35, 70)), sim_version=sim_version)
     zone = DECOY_ZONES_D[int(rng.integers(0, len(DECOY_ZONES_D)))]
-    view = {"alt_m": float(rng.uniform(20.0, 35.0)), "a_m": float(rng.uniform(22.0, PATCH_LEN_M - 22.0)),
-            "d_m": float(rng.uniform(*zone)), "yaw_off_deg": float(rng.choice([0.0, 180.0]) + rng.normal(0, 6.0)),
-            "roll_deg": float(rng.normal(0, 1.0)), "pitch_deg": float(rng.normal(0, 1.0)),
-            "speed_mps": float(rng.uniform(2.0, 5.0))}
-    return cfg, view
+    return cfg, _view(rng, (20.0, 35.0), zone)
 
 
 def render_sample(i: int, seed: int, bank: NoiseBank, with_rgb: bool = True, sim_version: int = 2,

@@ -5,7 +5,6 @@ through it and nothing labels the relative counts in deg C."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -18,16 +17,9 @@ REPO = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.shared
 
 
-def _builder():
-    spec = importlib.util.spec_from_file_location("devils_river_flight", REPO / "benchmarks" / "devils_river_flight.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.fixture(scope="module")
-def dv():
-    mod = _builder()
+def dv(load_benchmark):
+    mod = load_benchmark("devils_river_flight")
     if not (mod.dataset_dir() / "devils_cameras.txt").is_file():
         pytest.skip(f"shared dataset absent: {mod.dataset_dir()}")
     return mod

@@ -5,7 +5,6 @@ truth DSM with the true poses and boresight)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -15,13 +14,6 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def _eval_alignment():
-    spec = importlib.util.spec_from_file_location("eval_alignment", REPO / "benchmarks" / "eval_alignment.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -36,8 +28,8 @@ def raycast_run(tmp_path_factory, tiny_flight):
     return tiny_flight, out, cache
 
 
-def test_raycast_stores_its_map_and_beats_the_homography_on_nuc_frames(raycast_run):
-    from levee_inspect.io.artifacts.align import map_to_rgb, read_align_meta, read_pixel_map, read_rgb_crop
+def test_raycast_stores_its_map_and_beats_the_homography_on_nuc_frames(raycast_run, load_benchmark):
+    from levee_inspect.io.artifacts.align import read_align_meta, read_pixel_map, read_rgb_crop, rgb_mapper
 
     flight, out, cache = raycast_run
     rec = json.loads((out / "run.json").read_text())
@@ -50,9 +42,9 @@ def test_raycast_stores_its_map_and_beats_the_homography_on_nuc_frames(raycast_r
         assert meta["frame_model"] == "raycast" and meta["pixel_map"] is True
         pm = read_pixel_map(d)
         corners = np.array([[0.0, 0.0], [639.0, 511.0]])
-        assert np.allclose(map_to_rgb(d, corners), pm.at(corners))
+        assert np.allclose(rgb_mapper(d)(corners), pm.at(corners))
         assert read_rgb_crop(d).shape == (512, 640, 3)
-    res = _eval_alignment().evaluate(out, flight, str(cache))
+    res = load_benchmark("eval_alignment").evaluate(out, flight, str(cache))
     rc, po = res["modes"]["raycast"], res["modes"]["pose"]
     assert rc["n_nuc"] >= 1
     # the NUC frames' corners carry the relief parallax a plane cannot hold

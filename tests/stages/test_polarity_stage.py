@@ -121,14 +121,10 @@ def test_tiny_winter_flight_without_lidar_decides_warm_from_frozen_ground(tmp_pa
 
 
 @pytest.mark.shared
-def test_devils_river_subset_without_lidar_decides_warm_from_the_thermal_water_body(tmp_path):
+def test_devils_river_subset_without_lidar_decides_warm_from_the_thermal_water_body(tmp_path, load_benchmark):
     """12 real frames (20-31) of the Devils River (winter, non-radiometric, no LiDAR): base.yaml
     alone (polarity auto) decides warm from the river's own warm tail (the groundwater plume)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("devils_river_flight", REPO / "benchmarks" / "devils_river_flight.py")
-    dv = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(dv)
+    dv = load_benchmark("devils_river_flight")
     if not (dv.dataset_dir() / "devils_cameras.txt").is_file():
         pytest.skip(f"shared dataset absent: {dv.dataset_dir()}")
     flight = tmp_path / "flight"

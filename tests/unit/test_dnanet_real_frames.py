@@ -4,7 +4,6 @@ thresholding rule as the benchmark re-applies it."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +13,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def mod():
-    spec = importlib.util.spec_from_file_location("dnanet_real_frames", REPO / "benchmarks" / "dnanet_real_frames.py")
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
-    return m
+def mod(load_benchmark):
+    return load_benchmark("dnanet_real_frames")
 
 
 def _scene(plume_counts: float, seed: int = 0):

@@ -10,7 +10,7 @@
   frame; identity without RGB), rgb_reduce, rgb (False: no RGB camera), void_fraction, lidar_coverage, surface (lidar | dem | flat: where the
   ground heights came from; without LiDAR the view has no intensity), pixel_map (bool);
 - pixel_map.npz (align.time_offset: raycast only): the frame's thermal px -> full-res RGB px map on a grid of
-  nodes (geometry.timeoffset.PixelMap); `map_to_rgb` applies it, or H_i where there is none."""
+  nodes (geometry.timeoffset.PixelMap); `rgb_mapper` applies it, or H_i where there is none."""
 
 from __future__ import annotations
 
@@ -95,13 +95,13 @@ def read_pixel_map(handle):
         return PixelMap.from_dict(d)
 
 
-def map_to_rgb(handle, pts_px: np.ndarray) -> np.ndarray:
-    """(N, 2) thermal px -> (N, 2) full-res RGB px of this frame: its pixel map where align stored one,
-    else its H_i."""
-    pts = np.asarray(pts_px, dtype=np.float64).reshape(-1, 2)
+def rgb_mapper(handle):
+    """A function (N, 2) thermal px -> (N, 2) full-res RGB px for this frame: its pixel map where align stored
+    one, else its H_i. Read once; call it for every region of the frame."""
+    from levee_inspect.geometry.alignment import apply_h
+
     pmap = read_pixel_map(handle)
     if pmap is not None:
-        return pmap.at(pts)
+        return pmap.at
     H = np.asarray(read_align_meta(handle)["H_i"], dtype=np.float64)
-    q = np.c_[pts, np.ones(len(pts))] @ H.T
-    return q[:, :2] / q[:, 2:3]
+    return lambda pts: apply_h(H, np.asarray(pts, dtype=np.float64).reshape(-1, 2))
